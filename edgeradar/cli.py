@@ -1,0 +1,177 @@
+"""The ``edgeradar`` command line: parses, calls one library function, prints.
+
+Every command has ``--help``; long work shows a progress bar on stderr;
+``--json`` prints one JSON object on stdout for machines. User errors print
+``error: <one line>`` and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from ._progress import progress_bar
+from .errors import EdgeRadarError
+
+app = typer.Typer(
+    help="edgeradar: 4D-radar preprocessing (P3DP, MF-KDE), detectors, ENS, ONNX export and runtime.",
+    no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+)
+simulate_app = typer.Typer(help="Simulate K-Radar-layout 4D tensor datasets or ARS548-like point-cloud sequences.",
+                           no_args_is_help=True)
+app.add_typer(simulate_app, name="simulate")
+console = Console()
+
+
+def _print_json(obj) -> None:
+    sys.stdout.write(json.dumps(obj, indent=2, default=str) + "\n")
+
+
+def _shape(text: str) -> tuple[int, int, int, int]:
+    from ._config import parse_ints
+
+    return parse_ints(text, 4, "simulate", "shape")  # type: ignore[return-value]
+
+
+@simulate_app.command("tensor")
+def simulate_tensor(
+    out: Path = typer.Option(..., "--out", help="Dataset folder to create (K-Radar layout)."),
+    sequences: int = typer.Option(2, "--sequences", help="Number of sequences."),
+    frames: int = typer.Option(3, "--frames", help="Frames per sequence (10 Hz)."),
+    seed: int = typer.Option(0, "--seed", help="Random seed: the same seed writes the same files."),
+    weather: Optional[str] = typer.Option(
+        None, "--weather", help="normal|overcast|fog|rain|sleet|lightsnow|heavysnow for every sequence; "
+        "default: K-Radar's seven conditions in turn."),
+    shape: str = typer.Option("64,256,107,37", "--shape", help="Tensor shape D,R,A,E (Doppler, range, azimuth, "
+                              "elevation). Default is K-Radar's, with its real bin axes; smaller shapes keep "
+                              "K-Radar's extents on fewer bins (for tests)."),
+    cubes_only: bool = typer.Option(False, "--cubes-only", help="Write only the Doppler-reduced (2,R,A,E) cubes, "
+                                    "not the 4D .mat tensors (260 MB per full-size frame)."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing --out folder (only once complete)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the dataset manifest as JSON."),
+) -> None:
+    """Write simulated 4D radar tensors with labels, in K-Radar's layout.
+
+    Per sequence: radar_tesseract/tesseract_XXXXX.mat (arrDREA), rdr_polar_3d/polar3d_XXXXX.npy
+    (mean power and power-weighted Doppler), info_label/*.txt, info_calib/, description.txt;
+    info_arr.mat and arr_doppler.mat at the root. The physics (windowed-FFT sidelobes,
+    clutter, multipath, noise, weather, Doppler wrap-around) is described in docs/simulator.md.
+    """
+    from .sim import simulate_tensor_dataset
+
+    with progress_bar("simulating", sequences * frames, enabled=not as_json) as adv:
+        manifest = simulate_tensor_dataset(out, sequences, frames, seed, weather, _shape(shape),
+                                           write_tensors=not cubes_only, force=force, progress=adv)
+    if as_json:
+        _print_json(manifest)
+        return
+    table = Table(title=f"{out} ({'x'.join(map(str, manifest['shape']))} tensors)")
+    for col in ("sequence", "weather", "frames", "objects", "sedans"):
+        table.add_column(col)
+    for s in manifest["sequences"]:
+        table.add_row(s["name"], s["weather"], str(len(s["frames"])), str(sum(f["objects"] for f in s["frames"])),
+                      str(sum(f["sedans"] for f in s["frames"])))
+    console.print(table)
+
+
+@simulate_app.command("points")
+def simulate_points(
+    out: Path = typer.Option(..., "--out", help="Dataset folder to create (edgeradar point format)."),
+    sequences: int = typer.Option(2, "--sequences", help="Number of sequences."),
+    frames: int = typer.Option(10, "--frames", help="Frames per sequence (10 Hz)."),
+    seed: int = typer.Option(0, "--seed", help="Random seed: the same seed writes the same files."),
+    weather: Optional[str] = typer.Option(None, "--weather", help="One condition for every sequence; default: "
+                                          "K-Radar's seven in turn."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing --out folder (only once complete)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the dataset manifest as JSON."),
+) -> None:
+    """Write ARS548-like radar point-cloud sequences with ego poses and box labels.
+
+    Per sequence: radar/NNNNNN.bin (float32 x, y, z, rcs, v_r), poses.txt (sensor-to-world,
+    3x4 per line), timestamps.txt, labels/NNNNNN.txt (class x y z l w h yaw vx vy),
+    description.txt. See edgeradar/data/points.py for the conventions.
+    """
+    from .sim import simulate_points_dataset
+
+    with progress_bar("simulating", sequences * frames, enabled=not as_json) as adv:
+        manifest = simulate_points_dataset(out, sequences, frames, seed, weather, force=force, progress=adv)
+    if as_json:
+        _print_json(manifest)
+        return
+    table = Table(title=str(out))
+    for col in ("sequence", "weather", "frames", "points/frame (min-max)"):
+        table.add_column(col)
+    for s in manifest["sequences"]:
+        c = s["points_per_frame"]
+        table.add_row(s["name"], s["weather"], str(len(c)), f"{min(c)}-{max(c)}")
+    console.print(table)
+
+
+@app.command("demo")
+def demo(
+    out: Path = typer.Option(Path("edgeradar-demo"), "--out", help="Folder for everything the demo makes."),
+    seed: int = typer.Option(0, "--seed", help="Random seed."),
+    as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
+) -> None:
+    """Run the toolkit end to end on simulated data and report each step."""
+    from .demo import run_demo
+
+    report = run_demo(out, seed=seed, progress=(None if as_json else lambda name, total: progress_bar(name, total)))
+    if as_json:
+        _print_json(report)
+        return
+    for step in report["steps"]:
+        console.rule(step["step"])
+        console.print(f"written to {step['path']}")
+        if "shape" in step:
+            console.print(f"tensor shape (Doppler, range, azimuth, elevation): {tuple(step['shape'])}")
+            table = Table()
+            for col in ("sequence", "weather", "frames", "objects", "sedans"):
+                table.add_column(col)
+            for s in step["sequences"]:
+                table.add_row(s["name"], s["weather"], str(s["frames"]), str(s["objects"]), str(s["sedans"]))
+            console.print(table)
+            shares = Table(title="share of tensor power (mean over frames)")
+            shares.add_column("part")
+            shares.add_column("share", justify="right")
+            for k, v in step["mean_power_share"].items():
+                shares.add_row(k, f"{100 * v:.3f} %")
+            console.print(shares)
+        if "points_per_frame" in step:
+            p = step["points_per_frame"]
+            console.print(f"{step['frames']} frames in {len(step['sequences'])} sequences; points per frame "
+                          f"min {p['min']}, mean {p['mean']:.0f}, max {p['max']}")
+
+
+def main() -> None:
+    """Console entry point: user errors become one line and exit status 2."""
+    try:
+        app(standalone_mode=False)
+    except EdgeRadarError as exc:
+        Console(stderr=True).print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+        sys.exit(2)
+    except FileExistsError as exc:
+        Console(stderr=True).print(f"[red]error:[/red] {exc} exists", highlight=False)
+        sys.exit(2)
+    except (typer.Exit, SystemExit) as exc:
+        code = getattr(exc, "exit_code", getattr(exc, "code", 0))
+        sys.exit(code or 0)
+    except typer.Abort:
+        sys.exit(1)
+    except Exception as exc:  # click usage errors arrive here in standalone_mode=False
+        import click
+
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            sys.exit(exc.exit_code)
+        raise
+
+
+if __name__ == "__main__":
+    main()
