@@ -26,6 +26,8 @@ app = typer.Typer(
 simulate_app = typer.Typer(help="Simulate K-Radar-layout 4D tensor datasets or ARS548-like point-cloud sequences.",
                            no_args_is_help=True)
 app.add_typer(simulate_app, name="simulate")
+bench_app = typer.Typer(help="Benchmarks: measured side by side in one run, printed as JSON.", no_args_is_help=True)
+app.add_typer(bench_app, name="bench")
 console = Console()
 
 
@@ -110,6 +112,28 @@ def simulate_points(
     for s in manifest["sequences"]:
         c = s["points_per_frame"]
         table.add_row(s["name"], s["weather"], str(len(c)), f"{min(c)}-{max(c)}")
+    console.print(table)
+
+
+@bench_app.command("sim")
+def bench_sim_cmd(
+    repeat: int = typer.Option(5, "--repeat", help="Timed runs per step (median reported)."),
+    seed: int = typer.Option(0, "--seed", help="Scene seed."),
+    as_json: bool = typer.Option(True, "--json/--table", help="JSON (default) or a table."),
+) -> None:
+    """Time generating one full-size (64, 256, 107, 37) K-Radar frame: render, Doppler reduction, writes."""
+    from .bench.sim import bench_sim
+
+    result = bench_sim(repeat=repeat, seed=seed)
+    if as_json:
+        _print_json(result)
+        return
+    table = Table(title="simulator, one full-size frame (median ms)")
+    table.add_column("step")
+    table.add_column("ms", justify="right")
+    for key in ("tensor_render_ms", "doppler_reduce_ms", "write_tesseract_mat_ms", "write_polar_cube_ms",
+                "point_frame_ms"):
+        table.add_row(key.removesuffix("_ms"), f"{result[key]['median_ms']:.1f}")
     console.print(table)
 
 

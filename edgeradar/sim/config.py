@@ -116,8 +116,10 @@ class WeatherModel(ValidatedConfig):
         One-way specific attenuation at 77 GHz (rain ~10 dB/km at 25 mm/h,
         ITU-R P.838; fog < 1 dB/km); applied two-way, ``2 * a * r / 1000`` dB.
     volume_clutter_db_at_10m : float or None
-        Mean backscatter power per cell of rain / snow at 10 m (volume clutter,
-        power ~ r^-2 H_if(r)); ``None`` for none.
+        Mean backscatter power of rain / snow per (range, azimuth, elevation)
+        cell at 10 m, in its peak Doppler bin (volume clutter, power ~ r^-2
+        H_if(r)); the Doppler mean of the cube is ~16 dB lower (Hann Doppler
+        response). ``None`` for none.
     radome_loss_db : float
         Flat two-way loss of all returns (water film or snow on the radome).
     detection_factor : float
@@ -149,13 +151,13 @@ WEATHER_MODELS: dict[str, WeatherModel] = {
     "normal": WeatherModel(),
     "overcast": WeatherModel(noise_rise_db=0.2),
     "fog": WeatherModel(noise_rise_db=0.5, attenuation_db_per_km=0.8, detection_factor=0.97, false_alarm_factor=1.1),
-    "rain": WeatherModel(noise_rise_db=1.5, attenuation_db_per_km=10.0, volume_clutter_db_at_10m=86.0,
+    "rain": WeatherModel(noise_rise_db=1.5, attenuation_db_per_km=10.0, volume_clutter_db_at_10m=100.0,
                          radome_loss_db=1.5, detection_factor=0.88, false_alarm_factor=1.6),
-    "sleet": WeatherModel(noise_rise_db=2.5, attenuation_db_per_km=12.0, volume_clutter_db_at_10m=89.0,
+    "sleet": WeatherModel(noise_rise_db=2.5, attenuation_db_per_km=12.0, volume_clutter_db_at_10m=103.0,
                           radome_loss_db=3.0, detection_factor=0.82, false_alarm_factor=1.8),
-    "lightsnow": WeatherModel(noise_rise_db=1.0, attenuation_db_per_km=3.0, volume_clutter_db_at_10m=82.0,
+    "lightsnow": WeatherModel(noise_rise_db=1.0, attenuation_db_per_km=3.0, volume_clutter_db_at_10m=96.0,
                               radome_loss_db=1.0, detection_factor=0.92, false_alarm_factor=1.3),
-    "heavysnow": WeatherModel(noise_rise_db=3.5, attenuation_db_per_km=8.0, volume_clutter_db_at_10m=92.0,
+    "heavysnow": WeatherModel(noise_rise_db=3.5, attenuation_db_per_km=8.0, volume_clutter_db_at_10m=106.0,
                               radome_loss_db=5.0, detection_factor=0.72, false_alarm_factor=2.2),
 }
 

@@ -26,7 +26,7 @@ import numpy as np
 from ..geometry import rotation_z
 from .scene import SceneFrame, box_corners_bev
 
-OCCLUSION_LOSS_DB = 18.0
+OCCLUSION_LOSS_DB = 10.0
 GROUND_GHOST_DB = -8.0
 RAIL_GHOST_DB = -12.0
 

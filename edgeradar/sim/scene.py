@@ -207,39 +207,46 @@ class SequenceScene:
     # --------------------------------------------------------------- static world
 
     def _draw_static(self, rng: np.random.Generator) -> StaticScatterers:
+        """Roadside structures in 40 m tiles, each tile from its own generator.
+
+        The layout (which sides have rails and buildings, and where) takes a fixed
+        number of draws from ``rng``; tile contents come from (base seed, tile), so a
+        longer sequence adds tiles without changing the ones an earlier frame saw.
+        """
         m = self.model
-        x_lo, x_hi = -30.0, self._ego_track[-1, 1] + 130.0
+        tile_m = 40.0
+        rail_y = [self.road_center + side * (self.road_half_width + rng.uniform(0.5, 1.5)) for side in (-1, 1)]
+        has_rail = [rng.uniform() < m.guard_rail_probability for _ in (-1, 1)]
+        bld_y = [self.road_center + side * (self.road_half_width + rng.uniform(6, 14)) for side in (-1, 1)]
+        has_bld = [rng.uniform() < m.building_probability for _ in (-1, 1)]
+        base = int(rng.integers(2 ** 32))
+        self.rails_y = [float(y) for y, h in zip(rail_y, has_rail) if h]
+        x_hi = self._ego_track[-1, 1] + 130.0
         xyz, rcs, part = [], [], []
-        self.rails_y: list[float] = []
-        for side in (-1, 1):
-            if rng.uniform() < m.guard_rail_probability:
-                y = self.road_center + side * (self.road_half_width + rng.uniform(0.5, 1.5))
-                self.rails_y.append(float(y))
-                xs = np.arange(x_lo, x_hi, 0.5) + rng.uniform(0, 0.5)
-                post = (np.round(xs / 2.0) * 2.0 == np.round(xs, 1))
-                xyz.append(np.stack([xs, np.full_like(xs, y), np.full_like(xs, 0.6)], 1))
-                # rail beam: weak specular scatterers; posts every 2 m: stronger
-                rcs.append(np.where(post, 0.8, 0.12) * rng.exponential(1.0, xs.size))
-                part += ["rail"] * xs.size
-            if rng.uniform() < m.building_probability:
-                y = self.road_center + side * (self.road_half_width + rng.uniform(6, 14))
-                x = x_lo
-                while x < x_hi:
-                    length = float(rng.uniform(10, 40))
-                    if rng.uniform() < 0.75:  # a building; else a gap
-                        gx, gz = np.meshgrid(np.arange(x, x + length, 1.0), np.arange(0.5, rng.uniform(6, 15), 1.5))
-                        pts = np.stack([gx.ravel(), np.full(gx.size, y + rng.normal(0, 0.1)), gz.ravel()], 1)
-                        xyz.append(pts)
-                        rcs.append(0.6 * rng.exponential(1.0, len(pts)))
-                        part += ["building"] * len(pts)
-                    x += length + float(rng.uniform(2, 10))
-        for side in (-1, 1):
-            xs = np.arange(x_lo, x_hi, m.pole_spacing_m) + rng.uniform(0, m.pole_spacing_m)
-            y = self.road_center + side * (self.road_half_width + 0.3)
-            for h in (0.5, 1.5, 2.5, 3.5):
-                xyz.append(np.stack([xs, np.full_like(xs, y), np.full_like(xs, h)], 1))
-                rcs.append(rng.uniform(0.5, 3.0, xs.size))
-                part += ["pole"] * xs.size
+        for tile in range(-1, int(np.ceil(x_hi / tile_m))):
+            trng = np.random.default_rng([base, tile + 1])
+            x0 = tile * tile_m
+            for i in range(2):
+                if has_rail[i]:
+                    xs = x0 + np.arange(0, tile_m, 0.5) + trng.uniform(0, 0.5)
+                    post = np.isclose(np.mod(xs - x0, 2.0), 0.0, atol=0.26)
+                    xyz.append(np.stack([xs, np.full_like(xs, rail_y[i]), np.full_like(xs, 0.6)], 1))
+                    # rail beam: weak scatterers; posts every 2 m: stronger
+                    rcs.append(np.where(post, 0.8, 0.12) * trng.exponential(1.0, xs.size))
+                    part += ["rail"] * xs.size
+                if has_bld[i] and trng.uniform() < 0.75:  # a facade in this tile, else a gap
+                    length = float(trng.uniform(15, tile_m))
+                    gx, gz = np.meshgrid(x0 + np.arange(0, length, 1.0), np.arange(0.5, trng.uniform(6, 15), 1.5))
+                    pts = np.stack([gx.ravel(), np.full(gx.size, bld_y[i] + trng.normal(0, 0.1)), gz.ravel()], 1)
+                    xyz.append(pts)
+                    rcs.append(0.6 * trng.exponential(1.0, len(pts)))
+                    part += ["building"] * len(pts)
+                y = self.road_center + (2 * i - 1) * (self.road_half_width + 0.3)
+                for xp in x0 + np.arange(trng.uniform(0, m.pole_spacing_m), tile_m, m.pole_spacing_m):
+                    hs = np.array([0.5, 1.5, 2.5, 3.5])
+                    xyz.append(np.stack([np.full(4, xp), np.full(4, y), hs], 1))
+                    rcs.append(trng.uniform(0.5, 3.0, 4))
+                    part += ["pole"] * 4
         if not xyz:
             return StaticScatterers(np.zeros((0, 3)), np.zeros(0), np.zeros(0, dtype="<U8"))
         return StaticScatterers(np.concatenate(xyz), np.concatenate(rcs), np.asarray(part))
