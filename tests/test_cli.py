@@ -1,0 +1,78 @@
+"""The CLI parses and prints; errors are one line with exit status 2."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+from typer.testing import CliRunner
+
+from edgeradar.cli import app
+
+runner = CliRunner()
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "edgeradar.cli", *args], capture_output=True, text=True)
+
+
+@pytest.mark.parametrize("args", [[], ["simulate"], ["simulate", "tensor"], ["simulate", "points"], ["bench"],
+                                  ["demo"]])
+def test_every_command_has_help(args):
+    result = runner.invoke(app, args + ["--help"])
+    assert result.exit_code == 0
+    assert "Usage" in result.output
+
+
+def test_simulate_tensor_json(tmp_path):
+    out = tmp_path / "ds"
+    result = runner.invoke(app, ["simulate", "tensor", "--out", str(out), "--sequences", "1", "--frames", "2",
+                                 "--shape", "8,32,15,7", "--weather", "rain", "--json"])
+    assert result.exit_code == 0, result.output
+    manifest = json.loads(result.output)
+    assert manifest["shape"] == [8, 32, 15, 7]
+    assert manifest["sequences"][0]["weather"] == "rain"
+    assert (out / "1" / "radar_tesseract" / "tesseract_00002.mat").is_file()
+    assert (out / "info_arr.mat").is_file() and (out / "manifest.json").is_file()
+
+
+def test_simulate_points_table(tmp_path):
+    result = runner.invoke(app, ["simulate", "points", "--out", str(tmp_path / "p"), "--frames", "3"])
+    assert result.exit_code == 0, result.output
+    assert "points/frame" in result.output
+
+
+@pytest.mark.parametrize("args, message", [
+    (["simulate", "tensor", "--shape", "1,2"], "expected 4 integers"),
+    (["simulate", "tensor", "--weather", "hail", "--shape", "8,32,15,7"], "weather: expected one of"),
+    (["simulate", "points", "--frames", "0"], "--frames must be >= 1"),
+])
+def test_bad_input_is_one_line_exit_2(tmp_path, args, message):
+    proc = _run(*args, "--out", str(tmp_path / "x"))
+    assert proc.returncode == 2
+    assert message in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "x").exists()  # nothing half-written
+
+
+def test_existing_output_is_refused_unless_force(tmp_path):
+    out = tmp_path / "p"
+    assert _run("simulate", "points", "--out", str(out), "--frames", "2").returncode == 0
+    proc = _run("simulate", "points", "--out", str(out), "--frames", "2")
+    assert proc.returncode == 2 and "exists" in proc.stderr
+    assert _run("simulate", "points", "--out", str(out), "--frames", "3", "--force").returncode == 0
+    assert len(list((out / "0001" / "radar").glob("*.bin"))) == 3
+
+
+def test_demo_json(tmp_path):
+    result = runner.invoke(app, ["demo", "--out", str(tmp_path / "demo"), "--json"])
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    steps = {s["step"]: s for s in report["steps"]}
+    tensor = steps["simulate tensor dataset"]
+    assert tensor["shape"] == [64, 256, 107, 37]
+    shares = tensor["mean_power_share"]
+    assert shares["objects"] > 0 and shares["static clutter"] > 0 and shares["noise"] > 0
+    assert abs(sum(shares.values()) - 1) < 1e-3
+    assert steps["simulate point-cloud dataset"]["points_per_frame"]["mean"] > 50
