@@ -1,0 +1,128 @@
+"""CA-CFAR baseline on the Doppler-mean power (R, A, E).
+
+Cell-averaging CFAR as K-Radar implements it (``kradar.md`` section 2): for each cell
+under test, the noise estimate is the mean of the **training cells**: those within
+``guard + train`` cells along each axis but outside the guard window (the cell under
+test lies inside the guard window)::
+
+    N      = prod(2 (g + t) + 1) - prod(2 g + 1)             training cells
+    noise  = (box_sum_{g+t}(P) - box_sum_g(P)) / N
+    alpha  = N (Pfa^(-1/N) - 1)                               (exponential noise)
+    detect = ROI & (P > alpha * noise)
+
+``guard_cells`` and ``train_cells`` are half-widths along (range, azimuth,
+elevation). Box sums are separable box filters with replicate borders
+(``scipy.ndimage.uniform_filter(mode='nearest')`` in the reference, 3-D
+convolutions in the graph), so CFAR exports like the other methods. The number of
+detections depends on the data (the graph ends in NonZero).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import scipy.ndimage
+import torch
+
+from .._config import Interval, Triple, ValidatedConfig
+from .tensor_common import (CellGeometry, DogDensity, SeparableFilter3d, TensorFront, TensorGrid, crop_bins,
+                            points_from_indices)
+
+
+@dataclasses.dataclass(frozen=True)
+class CFARConfig(ValidatedConfig):
+    """CA-CFAR.
+
+    Parameters
+    ----------
+    guard_cells : (int, int, int), default=(2, 2, 2)
+        Guard half-widths along range, azimuth, elevation (cells).
+    train_cells : (int, int, int), default=(4, 4, 4)
+        Training half-widths beyond the guard window (cells).
+    pfa : float, default=1e-3
+        Probability of false alarm; K-Radar's ``FA_RATE`` is 0.001.
+    """
+
+    guard_cells: tuple[int, int, int] = (2, 2, 2)
+    train_cells: tuple[int, int, int] = (4, 4, 4)
+    pfa: float = 1e-3
+
+    _constraints = {
+        "guard_cells": Triple(Interval(0, 64, integer=True)),
+        "train_cells": Triple(Interval(0, 64, integer=True)),
+        "pfa": Interval(0, 1, "neither"),
+    }
+
+    def _check(self) -> None:
+        from ..errors import ConfigError
+
+        if self.training_cell_count < 1:
+            raise ConfigError(f"CFARConfig.train_cells: expected at least one training cell, got {self.train_cells}")
+
+    @property
+    def training_cell_count(self) -> int:
+        outer = np.prod([2 * (g + t) + 1 for g, t in zip(self.guard_cells, self.train_cells)])
+        inner = np.prod([2 * g + 1 for g in self.guard_cells])
+        return int(outer - inner)
+
+    @property
+    def alpha(self) -> float:
+        n = self.training_cell_count
+        return float(n * (self.pfa ** (-1.0 / n) - 1.0))
+
+
+def _box_sum(x: np.ndarray, half: tuple[int, int, int]) -> np.ndarray:
+    size = [2 * h + 1 for h in half]
+    return scipy.ndimage.uniform_filter(x, size=size, mode="nearest") * float(np.prod(size))
+
+
+def cfar_threshold(power: np.ndarray, config: CFARConfig) -> np.ndarray:
+    """Reference threshold ``alpha * noise`` for every cell."""
+    p = power.astype(np.float64)
+    outer = tuple(g + t for g, t in zip(config.guard_cells, config.train_cells))
+    noise = (_box_sum(p, outer) - _box_sum(p, config.guard_cells)) / config.training_cell_count
+    return config.alpha * noise
+
+
+def cfar_reference(cube: np.ndarray, grid: TensorGrid, config: CFARConfig, density_of=None) -> np.ndarray:
+    """Reference: ROI cells whose power exceeds the CA-CFAR threshold."""
+    power = cube[0].astype(np.float64)
+    detect = grid.roi_mask & (power > cfar_threshold(power, config))
+    density = density_of(cube) if density_of else None
+    return points_from_indices(grid, cube, np.flatnonzero(detect), density)
+
+
+def _box_kernel(half: int) -> np.ndarray:
+    return np.ones(2 * half + 1)
+
+
+class CFARModule(torch.nn.Module):
+    """Torch graph of :func:`cfar_reference`; returns (points, invalid)."""
+
+    def __init__(self, grid: TensorGrid, config: CFARConfig, input_kind: str = "tensor",
+                 density: DogDensity | None = None):
+        super().__init__()
+        self.front = TensorFront(grid.axes, input_kind)
+        self.geometry = CellGeometry(grid)
+        outer = [g + t for g, t in zip(config.guard_cells, config.train_cells)]
+        self.boxes = SeparableFilter3d([tuple(_box_kernel(h) for h in outer),
+                                        tuple(_box_kernel(h) for h in config.guard_cells)])
+        self.scale = config.alpha / config.training_cell_count
+        self.density = density
+        self.crop = crop_bins(grid, max(outer[0], density.radius if density is not None else 0))
+        cropped = grid.roi_mask[:self.crop]
+        self.register_buffer("roi_mask", torch.as_tensor(cropped.reshape(-1)))
+        self.register_buffer("range_sq", torch.as_tensor(grid.range_m[:self.crop, None, None] ** 2, dtype=torch.float32))
+
+    def forward(self, x: torch.Tensor):
+        power = self.front.power(x)
+        pc = power[:self.crop]
+        threshold = (self.boxes.channel(pc, 0) - self.boxes.channel(pc, 1)) * self.scale
+        detect = (pc > threshold).reshape(-1) & self.roi_mask
+        flat = torch.nonzero(detect).reshape(-1)
+        pw = power.reshape(-1)[flat]
+        cols = [self.geometry(flat), pw.unsqueeze(1), self.front.doppler_at(x, flat, pw).unsqueeze(1)]
+        if self.density is not None:
+            cols.append(self.density(pc * self.range_sq).reshape(-1)[flat].unsqueeze(1))
+        return torch.cat(cols, dim=1), self.front.invalid(x, power)

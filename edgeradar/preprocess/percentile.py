@@ -1,0 +1,73 @@
+"""Percentile baseline: the top ``percent`` % of ROI cells by Doppler-mean power.
+
+K-Radar's sparse-cube generation keeps cells above a global quantile of the
+Doppler-reduced power (``kradar.md`` section 1.3), with no range normalisation.
+Here the ranking is among ROI cells only (the paper compares inside its ROI):
+
+    k = floor(n_roi * percent / 100);  keep the k ROI cells with the highest power
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import torch
+
+from .._config import Interval, ValidatedConfig
+from ..data.axes import RadarAxes
+from .tensor_common import CellGeometry, DogDensity, TensorFront, TensorGrid, crop_bins, points_from_indices, top_k
+
+
+@dataclasses.dataclass(frozen=True)
+class PercentileConfig(ValidatedConfig):
+    """Percentile extraction.
+
+    Parameters
+    ----------
+    percent : float, default=5
+        Share of ROI cells kept, in (0, 100] (the paper's baseline: top 5 %).
+    """
+
+    percent: float = 5.0
+
+    _constraints = {"percent": Interval(0, 100, "right")}
+
+
+def percentile_reference(cube: np.ndarray, grid: TensorGrid, config: PercentileConfig,
+                         density_of=None) -> np.ndarray:
+    """Reference: the top-k ROI cells by power; ``density_of`` adds a density column."""
+    k = grid.count_of(config.percent)
+    power_roi = cube[0].reshape(-1)[grid.roi_index].astype(np.float64)
+    chosen = grid.roi_index[top_k(power_roi, k)]
+    density = density_of(cube) if density_of else None
+    return points_from_indices(grid, cube, chosen, density)
+
+
+class PercentileModule(torch.nn.Module):
+    """Torch graph of :func:`percentile_reference`; returns (points, invalid)."""
+
+    def __init__(self, grid: TensorGrid, config: PercentileConfig, input_kind: str = "tensor",
+                 density: DogDensity | None = None):
+        super().__init__()
+        self.front = TensorFront(grid.axes, input_kind)
+        self.geometry = CellGeometry(grid)
+        self.k = grid.count_of(config.percent)
+        self.register_buffer("roi_index", torch.as_tensor(grid.roi_index))
+        self.density = density
+        if density is not None:
+            self.crop = crop_bins(grid, density.radius)
+            self.register_buffer("range_sq", torch.as_tensor(grid.range_m[:self.crop, None, None] ** 2,
+                                                             dtype=torch.float32))
+
+    def forward(self, x: torch.Tensor):
+        power = self.front.power(x)
+        p = power.reshape(-1)
+        _, pick = torch.topk(p[self.roi_index], self.k, sorted=False)
+        flat = torch.sort(self.roi_index[pick]).values
+        pw = p[flat]
+        cols = [self.geometry(flat), pw.unsqueeze(1), self.front.doppler_at(x, flat, pw).unsqueeze(1)]
+        if self.density is not None:
+            p_norm = power[:self.crop] * self.range_sq
+            cols.append(self.density(p_norm).reshape(-1)[flat].unsqueeze(1))
+        return torch.cat(cols, dim=1), self.front.invalid(x, power)

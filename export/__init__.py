@@ -1,0 +1,7 @@
+"""Torch to ONNX (installed as ``edgeradar.export``; source in ``export/`` at the repository root).
+
+- :mod:`.onnx_export`  export one module to an ONNX file (either exporter), checked
+- :mod:`.parity`       torch-vs-onnxruntime comparisons with stated tolerances
+"""
+
+from .onnx_export import DEFAULT_OPSET, EXPORTERS, export_module, onnx_session
