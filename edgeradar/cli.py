@@ -26,6 +26,9 @@ app = typer.Typer(
 simulate_app = typer.Typer(help="Simulate K-Radar-layout 4D tensor datasets or ARS548-like point-cloud sequences.",
                            no_args_is_help=True)
 app.add_typer(simulate_app, name="simulate")
+preprocess_app = typer.Typer(help="Turn radar tensors or point-cloud sequences into detector input points.",
+                             no_args_is_help=True)
+app.add_typer(preprocess_app, name="preprocess")
 bench_app = typer.Typer(help="Benchmarks: measured side by side in one run, printed as JSON.", no_args_is_help=True)
 app.add_typer(bench_app, name="bench")
 console = Console()
@@ -112,6 +115,153 @@ def simulate_points(
     for s in manifest["sequences"]:
         c = s["points_per_frame"]
         table.add_row(s["name"], s["weather"], str(len(c)), f"{min(c)}-{max(c)}")
+    console.print(table)
+
+
+def _tensor_params(method, k_percent, keep, sigma1, sigma2, domain, percent, guard, train, pfa) -> dict:
+    """Map the CLI flags to the method's config fields; a flag of another method is an error."""
+    from ._config import parse_triple
+    from .errors import ConfigError
+
+    given = {"--k-percent": k_percent, "--keep": keep, "--sigma1": sigma1, "--sigma2": sigma2, "--domain": domain,
+             "--percent": percent, "--guard": guard, "--train": train, "--pfa": pfa}
+    owners = {"p3dp": ("--k-percent", "--keep", "--sigma1", "--sigma2", "--domain"), "percentile": ("--percent",),
+              "cfar": ("--guard", "--train", "--pfa")}
+    for flag, value in given.items():
+        if value is not None and flag not in owners.get(method, ()):
+            owner = next(m for m, flags in owners.items() if flag in flags)
+            raise ConfigError(f"preprocess: {flag} applies to --method {owner}, not {method}")
+    fields = {"--k-percent": "k_percent", "--keep": "keep", "--sigma1": "sigma1_cells", "--sigma2": "sigma2_cells",
+              "--domain": "domain", "--percent": "percent", "--pfa": "pfa"}
+    params = {fields[f]: v for f, v in given.items() if v is not None and f in fields}
+    if guard is not None:
+        params["guard_cells"] = parse_triple(guard, "CFARConfig", "guard_cells")
+    if train is not None:
+        params["train_cells"] = parse_triple(train, "CFARConfig", "train_cells")
+    return params
+
+
+@preprocess_app.command("tensor")
+def preprocess_tensor(
+    in_dir: Optional[Path] = typer.Argument(None, help="K-Radar-layout dataset folder (omit with --input)."),
+    method: str = typer.Option("p3dp", "--method", help="p3dp | percentile | cfar."),
+    out: Path = typer.Option(..., "--out", help="Output folder (dataset) or .npy file (with --input)."),
+    input_file: Optional[Path] = typer.Option(None, "--input", help="Process one FILE.mat (arrDREA) or FILE.npy "
+                                              "(2,R,A,E cube) instead of a dataset."),
+    axes: Optional[Path] = typer.Option(None, "--axes", help="Folder with info_arr.mat and arr_doppler.mat for "
+                                        "--input (default: K-Radar's real axes, full-size shape only)."),
+    k_percent: Optional[float] = typer.Option(None, "--k-percent", help="P3DP: candidates, top K % of ROI cells "
+                                              "by r^2-normalised power [default 10]."),
+    keep: Optional[float] = typer.Option(None, "--keep", help="P3DP: percent of candidates kept, lowest density "
+                                         "first [default 50]."),
+    sigma1: Optional[float] = typer.Option(None, "--sigma1", help="P3DP: DoG inner sigma, cells [default 1]."),
+    sigma2: Optional[float] = typer.Option(None, "--sigma2", help="P3DP: DoG outer sigma, cells [default 2]."),
+    domain: Optional[str] = typer.Option(None, "--domain", help="P3DP: DoG on power in db or linear [default db]."),
+    percent: Optional[float] = typer.Option(None, "--percent", help="percentile: top percent of ROI cells by "
+                                            "power [default 5]."),
+    guard: Optional[str] = typer.Option(None, "--guard", help="cfar: guard half-widths R,A,E in cells [default 2,2,2]."),
+    train: Optional[str] = typer.Option(None, "--train", help="cfar: training half-widths R,A,E [default 4,4,4]."),
+    pfa: Optional[float] = typer.Option(None, "--pfa", help="cfar: probability of false alarm [default 1e-3]."),
+    with_density: bool = typer.Option(False, "--with-density", help="Append P3DP's density as a sixth column."),
+    reference: bool = typer.Option(False, "--reference", help="Run the numpy/scipy reference instead of the torch graph."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing output folder (once complete)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the manifest (or the file summary) as JSON."),
+) -> None:
+    """Extract points (x, y, z, power, doppler) from 4D radar tensors with P3DP, percentile or CA-CFAR.
+
+    Points are ROI cells (0<x<73, -16<y<16, -2<z<6 m) sorted by cell index; power is the
+    Doppler-mean power, doppler the power-weighted mean Doppler (m/s). Dataset mode writes
+    OUT/<sequence>/tesseract_XXXXX.npy and OUT/manifest.json.
+    """
+    from .errors import ConfigError
+    from .preprocess.tensor_runner import preprocess_tensor_dataset, preprocess_tensor_file
+
+    params = _tensor_params(method, k_percent, keep, sigma1, sigma2, domain, percent, guard, train, pfa)
+    from .preprocess.tensor_methods import method_config
+
+    config = method_config(method, **params)
+    if input_file is not None:
+        if in_dir is not None:
+            raise ConfigError("preprocess: give a dataset folder or --input FILE, not both")
+        summary = preprocess_tensor_file(input_file, out, method, config, axes_dir=axes, with_density=with_density,
+                                         reference=reference)
+        if as_json:
+            _print_json(summary)
+        else:
+            console.print(f"{summary['points']} points ({', '.join(summary['columns'])}) -> {out}")
+        return
+    if in_dir is None:
+        raise ConfigError("preprocess: give a dataset folder or --input FILE")
+    from .data.kradar import KRadarDataset
+
+    total = len(KRadarDataset(in_dir).frames())
+    with progress_bar(f"{method}", total, enabled=not as_json) as adv:
+        manifest = preprocess_tensor_dataset(in_dir, out, method, config, with_density=with_density,
+                                             reference=reference, force=force, progress=adv)
+    if as_json:
+        _print_json(manifest)
+        return
+    p = manifest["points_per_frame"]
+    console.print(f"{len(manifest['frames'])} frames -> {out}; points per frame min {p['min']}, "
+                  f"mean {p['mean']:.0f}, max {p['max']}")
+
+
+@bench_app.command("speed")
+def bench_speed_cmd(
+    only: str = typer.Option("tensor", "--only", help="tensor (full-size K-Radar tensor) or points."),
+    repeat: int = typer.Option(7, "--repeat", help="Interleaved timed runs per contender (median reported)."),
+    exporter: str = typer.Option("dynamo", "--exporter", help="ONNX exporter: dynamo or torchscript."),
+    seed: int = typer.Option(0, "--seed", help="Scene seed."),
+    as_json: bool = typer.Option(True, "--json/--table", help="JSON (default) or a table."),
+) -> None:
+    """Time the preprocessing: numpy reference, torch module and ONNX graph side by side, as ratios."""
+    from .errors import ConfigError
+
+    if only == "tensor":
+        from .bench.speed import bench_tensor
+
+        result = bench_tensor(repeat=repeat, seed=seed, exporter=exporter)
+    elif only == "points":
+        from .bench.speed import bench_points
+
+        result = bench_points(repeat=repeat, seed=seed, exporter=exporter)
+    else:
+        raise ConfigError(f"bench speed: --only expects tensor or points, got {only!r}")
+    if as_json:
+        _print_json(result)
+        return
+    table = Table(title=f"bench speed --only {only} (median ms)")
+    keys = sorted({k for v in result["methods"].values() for k in v})
+    table.add_column("method")
+    for k in keys:
+        table.add_column(k, justify="right")
+    for m, v in result["methods"].items():
+        table.add_row(m, *(f"{v[k]:.2f}" if isinstance(v.get(k), float) else str(v.get(k, "")) for k in keys))
+    console.print(table)
+
+
+@bench_app.command("ablation")
+def bench_ablation_cmd(
+    frames: int = typer.Option(8, "--frames", help="Simulated full-size frames (one scene each)."),
+    seed: int = typer.Option(0, "--seed", help="Scene seed."),
+    weather: Optional[str] = typer.Option(None, "--weather", help="One condition, or K-Radar's seven in turn."),
+    as_json: bool = typer.Option(True, "--json/--table", help="JSON (default) or a table."),
+) -> None:
+    """Which points each tensor method keeps on simulated frames: share on objects, on clutter, sedans hit."""
+    from .bench.ablation import bench_ablation
+
+    with progress_bar("ablation", frames, enabled=not as_json) as adv:
+        result = bench_ablation(frames=frames, seed=seed, weather=weather, progress=adv)
+    if as_json:
+        _print_json(result)
+        return
+    table = Table(title=f"tensor methods on {frames} simulated frames")
+    cols = ("points", "on_object", "on_clutter", "sedans_hit", "far_sedans_hit")
+    table.add_column("variant")
+    for c in cols:
+        table.add_column(c, justify="right")
+    for name, r in result["results"].items():
+        table.add_row(name, *(f"{r[c]:.3f}" if isinstance(r[c], float) else str(r[c]) for c in cols))
     console.print(table)
 
 

@@ -1,0 +1,136 @@
+import math
+
+import numpy as np
+import pytest
+import scipy.ndimage
+import torch
+
+from edgeradar.geometry import Roi
+from edgeradar.preprocess.p3dp import P3DPConfig, p3dp_density, p3dp_reference
+from edgeradar.preprocess.tensor_common import (DogDensity, SeparableFilter3d, gaussian_kernel, range_normalize,
+                                                reduce_input, tensor_grid)
+from edgeradar.preprocess.tensor_methods import extract_points
+
+from .helpers import MEDIUM, assert_same_points, simulated_tensor
+
+
+def test_gaussian_kernel_is_scipys():
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=41)
+    for sigma in (0.7, 1.0, 2.0, 3.3):
+        k = gaussian_kernel(sigma)
+        want = scipy.ndimage.gaussian_filter1d(x, sigma, mode="nearest", truncate=3.0)
+        r = len(k) // 2
+        padded = np.pad(x, r, mode="edge")
+        got = np.convolve(padded, k[::-1], mode="valid")
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("sigmas", [(1.0, 2.0), (0.8, 2.5)])
+def test_separable_convolutions_equal_scipy_gaussian_filter(sigmas):
+    """The graph's DoG (replicate padding, separable convs) is scipy's mode='nearest' filter, borders included."""
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(23, 17, 9)) * 10
+    ks = [gaussian_kernel(s) for s in sigmas]
+    filt = SeparableFilter3d([(k, k, k) for k in ks])
+    got = filt(torch.as_tensor(x, dtype=torch.float32)).numpy()
+    for c, s in enumerate(sigmas):
+        want = scipy.ndimage.gaussian_filter(x, s, mode="nearest", truncate=3.0)
+        np.testing.assert_allclose(got[c], want, atol=2e-5)
+
+
+@pytest.mark.parametrize("domain", ["db", "linear"])
+def test_torch_density_equals_reference_density(domain):
+    drae, axes, _ = simulated_tensor(4)
+    grid = tensor_grid(axes)
+    cube = reduce_input(drae, axes, "t")
+    config = P3DPConfig(domain=domain)
+    want = p3dp_density(cube, grid, config)
+    p_norm = torch.as_tensor(range_normalize(cube[0].astype(np.float64), grid.range_m), dtype=torch.float32)
+    got = DogDensity(1.0, 2.0, domain)(p_norm).numpy()
+    scale = np.abs(want).max()
+    np.testing.assert_allclose(got, want, atol=2e-5 * scale if domain == "linear" else 1e-4)
+
+
+def test_stages_as_the_paper_states():
+    drae, axes, _ = simulated_tensor(5, MEDIUM)
+    grid = tensor_grid(axes)
+    cube = reduce_input(drae, axes, "t")
+    config = P3DPConfig()
+    pts = p3dp_reference(cube, grid, config, with_density=True)
+    n_roi = int(grid.roi_mask.sum())
+    k = math.floor(n_roi * 10 / 100)
+    assert len(pts) == math.floor(k * 0.5)
+    # every kept point is an ROI cell and one of the top-10 % by r^2 P
+    assert grid.roi.contains(pts[:, :3].astype(np.float64) + 0).all()
+    r = np.linalg.norm(pts[:, :3], axis=1)
+    p_norm = range_normalize(cube[0].astype(np.float64), grid.range_m)
+    threshold = np.sort(p_norm[grid.roi_mask])[-k]
+    assert (pts[:, 3] * r ** 2 >= threshold * (1 - 1e-4)).all()
+    # and among the candidates, the kept half has the lowest density
+    density = p3dp_density(cube, grid, config)
+    cand = np.argsort(p_norm[grid.roi_mask])[-k:]
+    cand_density = density[grid.roi_mask][cand]
+    cut = np.sort(cand_density)[len(pts) - 1]
+    assert (pts[:, 5] <= cut + 1e-9).all()
+    # power column is the Doppler-mean power before normalisation; rows sorted by cell index
+    flat = np.ravel_multi_index(np.nonzero(np.isin(cube[0], pts[:, 3])), cube[0].shape)
+    assert len(flat) >= len(pts)
+    ranges_sorted = np.argsort(r, kind="stable")
+    assert np.all(np.diff(np.searchsorted(grid.range_m, r - 1e-3)) >= 0)
+    del ranges_sorted
+
+
+def test_filters_see_true_neighbours_across_the_roi_border():
+    """A strong cell just outside the ROI changes the density of its ROI neighbour (no masking)."""
+    drae, axes, _ = simulated_tensor(6)
+    grid = tensor_grid(axes)
+    cube = reduce_input(drae, axes, "t")
+    inside = np.argwhere(grid.roi_mask & ~scipy.ndimage.binary_erosion(grid.roi_mask))
+    border = None
+    for r, a, e in inside:
+        for da, de in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            aa, ee = a + da, e + de
+            if 0 <= aa < grid.roi_mask.shape[1] and 0 <= ee < grid.roi_mask.shape[2] and not grid.roi_mask[r, aa, ee]:
+                border = (r, a, e, aa, ee)
+                break
+        if border:
+            break
+    assert border is not None
+    r, a, e, aa, ee = border
+    before = p3dp_density(cube, grid, P3DPConfig())[r, a, e]
+    cube2 = cube.copy()
+    cube2[0, r, aa, ee] *= 1e4
+    after = p3dp_density(cube2, grid, P3DPConfig())[r, a, e]
+    assert after != pytest.approx(before)
+    pts_ref = extract_points(cube2, axes, "p3dp", backend="reference", with_density=True)
+    pts_torch = extract_points(cube2, axes, "p3dp", backend="torch", with_density=True)
+    assert_same_points(pts_torch, pts_ref)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("domain", ["db", "linear"])
+def test_torch_graph_matches_reference(seed, domain):
+    drae, axes, _ = simulated_tensor(seed)
+    config = P3DPConfig(domain=domain)
+    ref = extract_points(drae, axes, "p3dp", config, backend="reference", with_density=True)
+    got = extract_points(drae, axes, "p3dp", config, backend="torch", with_density=True)
+    assert_same_points(got, ref)
+    cube = reduce_input(drae, axes, "t")  # the cube input gives the same points
+    assert_same_points(extract_points(cube, axes, "p3dp", config, backend="torch", with_density=True), ref)
+
+
+def test_parameters_are_honoured():
+    drae, axes, _ = simulated_tensor(7)
+    grid = tensor_grid(axes)
+    base = extract_points(drae, axes, "p3dp", backend="reference")
+    more = extract_points(drae, axes, "p3dp", P3DPConfig(k_percent=20, keep=25), backend="reference")
+    assert len(more) == math.floor(math.floor(grid.roi_count * 0.2) * 0.25)
+    assert len(base) == math.floor(math.floor(grid.roi_count * 0.1) * 0.5)
+
+
+def test_custom_roi():
+    drae, axes, _ = simulated_tensor(8)
+    roi = Roi(x_min_m=5, x_max_m=40, y_min_m=-8, y_max_m=8, z_min_m=-2, z_max_m=4)
+    pts = extract_points(drae, axes, "p3dp", backend="torch", roi=roi)
+    assert roi.contains(pts[:, :3].astype(np.float64)).all()

@@ -1,0 +1,34 @@
+import math
+
+import numpy as np
+import pytest
+
+from edgeradar.preprocess.percentile import PercentileConfig
+from edgeradar.preprocess.tensor_common import reduce_input, tensor_grid
+from edgeradar.preprocess.tensor_methods import extract_points
+
+from .helpers import assert_same_points, simulated_tensor
+
+
+def test_top_percent_of_roi_cells_by_power():
+    drae, axes, _ = simulated_tensor(10)
+    grid = tensor_grid(axes)
+    cube = reduce_input(drae, axes, "t")
+    pts = extract_points(drae, axes, "percentile", backend="reference")
+    k = math.floor(grid.roi_count * 5 / 100)
+    assert len(pts) == k
+    roi_power = np.sort(cube[0][grid.roi_mask])[::-1]
+    np.testing.assert_allclose(np.sort(pts[:, 3])[::-1], roi_power[:k], rtol=1e-6)
+    assert grid.roi.contains(pts[:, :3].astype(np.float64)).all()
+    # strongest cells outside the ROI are never selected, even if stronger
+    outside = cube[0][~grid.roi_mask].max()
+    assert outside > 0
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_torch_graph_matches_reference(seed):
+    drae, axes, _ = simulated_tensor(seed)
+    for pct in (1.0, 5.0, 100.0):
+        cfg = PercentileConfig(percent=pct)
+        assert_same_points(extract_points(drae, axes, "percentile", cfg, backend="torch", with_density=True),
+                           extract_points(drae, axes, "percentile", cfg, backend="reference", with_density=True))
