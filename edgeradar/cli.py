@@ -206,6 +206,53 @@ def preprocess_tensor(
                   f"mean {p['mean']:.0f}, max {p['max']}")
 
 
+@preprocess_app.command("points")
+def preprocess_points(
+    in_dir: Path = typer.Argument(..., help="Point dataset (<seq>/radar/*.bin, poses.txt, timestamps.txt) or a "
+                                  "View-of-Delft radar folder (velodyne/, calib/, pose/)."),
+    method: str = typer.Option("mfkde", "--method", help="none | align | doppdrive | mfkde."),
+    out: Path = typer.Option(..., "--out", help="Output folder: <sequence>/<frame>.npy + manifest.json."),
+    frames: Optional[int] = typer.Option(None, "--frames", help="Frames aligned, current included [default 5; "
+                                         "1 for none]."),
+    bandwidth: Optional[float] = typer.Option(None, "--bandwidth", help="mfkde: kernel bandwidth h in metres "
+                                              "[default 0.5]."),
+    tolerance: Optional[float] = typer.Option(None, "--tolerance", help="doppdrive: largest predicted tangential "
+                                              "error of a kept older point, metres [default 0.5]."),
+    reference: bool = typer.Option(False, "--reference", help="Run the numpy/scipy (cKDTree) reference instead "
+                                   "of the torch graph."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing output folder (once complete)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the manifest as JSON."),
+) -> None:
+    """Align multi-frame radar point clouds into the current frame, optionally with DoppDrive or MF-KDE.
+
+    Output per frame: float32 N x 7 (x, y, z, v_r, rcs, rho, dt), the current frame first,
+    then older frames newest first; dt = t_k - t_cur (s); rho the MF-KDE density (0 otherwise).
+    """
+    from .errors import ConfigError
+    from .preprocess.point_methods import point_config
+    from .preprocess.points_runner import count_frames, preprocess_points_dataset
+
+    params = {}
+    if frames is not None:
+        params["frames"] = frames
+    for flag, value, field, owner in (("--bandwidth", bandwidth, "bandwidth_m", "mfkde"),
+                                      ("--tolerance", tolerance, "tangential_tolerance_m", "doppdrive")):
+        if value is not None:
+            if method != owner:
+                raise ConfigError(f"preprocess: {flag} applies to --method {owner}, not {method}")
+            params[field] = value
+    config = point_config(method, **params)
+    with progress_bar(method, count_frames(in_dir), enabled=not as_json) as adv:
+        manifest = preprocess_points_dataset(in_dir, out, method, config, reference=reference, force=force,
+                                             progress=adv)
+    if as_json:
+        _print_json(manifest)
+        return
+    p = manifest["points_per_frame"]
+    console.print(f"{len(manifest['frames'])} frames -> {out}; points per frame min {p['min']}, "
+                  f"mean {p['mean']:.0f}, max {p['max']}")
+
+
 @bench_app.command("speed")
 def bench_speed_cmd(
     only: str = typer.Option("tensor", "--only", help="tensor (full-size K-Radar tensor) or points."),
@@ -263,6 +310,18 @@ def bench_ablation_cmd(
     for name, r in result["results"].items():
         table.add_row(name, *(f"{r[c]:.3f}" if isinstance(r[c], float) else str(r[c]) for c in cols))
     console.print(table)
+
+
+@bench_app.command("bandwidth")
+def bench_bandwidth_cmd(
+    sequences: int = typer.Option(8, "--sequences", help="Simulated point sequences."),
+    frames: int = typer.Option(12, "--frames", help="Frames per sequence."),
+    seed: int = typer.Option(0, "--seed", help="Simulation seed."),
+) -> None:
+    """Which MF-KDE bandwidth best separates object points from noise (ROC AUC of rho), as JSON."""
+    from .bench.bandwidth import bench_bandwidth
+
+    _print_json(bench_bandwidth(sequences=sequences, frames=frames, seed=seed))
 
 
 @bench_app.command("sim")

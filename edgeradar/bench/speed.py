@@ -79,3 +79,76 @@ def bench_tensor(repeat: int = 7, seed: int = 0, exporter: str = "dynamo", metho
         }
     out["timings"] = timings
     return out
+
+
+def _bench_frames(points_per_frame: int, seed: int, frames: int = 5):
+    """5 frames of a simulated sequence, filled up (or subsampled) to ``points_per_frame`` each.
+
+    Extra points are uniform inside the paper's ROI (clutter), in each frame's own sensor frame.
+    """
+    from edgeradar_runtime.frames import Frame
+
+    from ..geometry import PAPER_ROI
+    from ..sim import render_points
+    from ..sim.config import PointSensorModel
+
+    rng = np.random.default_rng(seed)
+    scene = SequenceScene(SceneModel(), frames, scene_rng(seed, 0))
+    out = []
+    for i in range(frames):
+        fr = scene.frame(i)
+        pts = render_points(fr, PointSensorModel(), weather_model("normal"), frame_rng(seed, 0, i))
+        if len(pts) > points_per_frame:
+            pts = pts[rng.choice(len(pts), points_per_frame, replace=False)]
+        extra = points_per_frame - len(pts)
+        if extra > 0:
+            lo, hi = PAPER_ROI.as_array()[:3], PAPER_ROI.as_array()[3:]
+            xyz = rng.uniform(lo, hi, (extra, 3))
+            cols = np.column_stack([xyz, rng.uniform(-15, 5, extra), rng.normal(0, 1, extra)])
+            pts = np.concatenate([pts, cols.astype(np.float32)])
+        out.append(Frame(pts.astype(np.float32), fr.ego_pose, fr.time_s))
+    return out[::-1]  # current first
+
+
+def bench_points(repeat: int = 7, seed: int = 0, exporter: str = "dynamo", sizes=(300, 1000, 5000),
+                 method: str = "mfkde") -> dict:
+    """MF-KDE (5 frames) at several points-per-frame: cKDTree reference, torch module, ONNX graph."""
+    from edgeradar_runtime.frames import pack_frames
+
+    from edgeradar.export import export_module, onnx_session
+
+    from ..preprocess.point_methods import point_config, point_module, process_frames
+
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            frames = _bench_frames(n, seed)
+            config = point_config(method)
+            module = point_module(method, config)
+            inputs = pack_frames(frames, config.frames, n)
+            tensors = tuple(torch.as_tensor(inputs[k]) for k in ("points", "counts", "poses", "timestamps"))
+            path = export_module(module, tensors, Path(tmp) / f"{method}_{n}.onnx",
+                                 input_names=["points", "counts", "poses", "timestamps"],
+                                 output_names=["features", "valid"], exporter=exporter)
+            sess = onnx_session(path)
+            feeds = {k: inputs[k] for k in ("points", "counts", "poses", "timestamps")}
+
+            def torch_run(module=module, tensors=tensors):
+                with torch.inference_mode():
+                    module(*tensors)
+
+            t = _interleaved({
+                "reference": lambda frames=frames: process_frames(frames, method, config, backend="reference"),
+                "torch": torch_run,
+                "onnx": lambda sess=sess, feeds=feeds: sess.run(None, feeds),
+            }, repeat)
+            aligned = len(process_frames(frames, method, config, backend="reference"))
+            results[str(n)] = {"points_per_frame": n, "aligned_points": aligned,
+                               **{f"{k}_ms": v["median_ms"] for k, v in t.items()},
+                               "onnx_vs_reference": t["onnx"]["median_ms"] / t["reference"]["median_ms"]}
+    ms = np.array([[r["aligned_points"], r["reference_ms"], r["onnx_ms"]] for r in results.values()])
+    growth = {name: float(np.polyfit(np.log(ms[:, 0]), np.log(ms[:, col]), 1)[0])
+              for name, col in (("reference", 1), ("onnx", 2))}
+    return {"benchmark": "speed", "only": "points", "method": method, "frames": 5, "exporter": exporter,
+            "repeat": repeat, "machine": machine_info(), "methods": results,
+            "loglog_slope_vs_points": growth}

@@ -1,0 +1,108 @@
+"""The point methods behind one interface: ``process_frames`` (either form) and ``point_module``.
+
+Methods (``--method``): ``none`` (current frame, ROI), ``align`` (:mod:`.align`),
+``doppdrive`` (:mod:`.doppdrive`), ``mfkde`` (:mod:`.mfkde`). Input: a list of frames,
+current first then older ones newest first (:class:`edgeradar_runtime.frames.Frame`).
+Output: float32 (N, 7) x, y, z, v_r, rcs, rho, dt.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import torch
+
+from edgeradar_runtime.errors import RuntimeInputError
+from edgeradar_runtime.frames import DEFAULT_MAX_POINTS, Frame, check_frame, pack_frames, unpack_points
+
+from ..errors import ConfigError, InputError
+from ..geometry import PAPER_ROI, Roi
+from ..registry import Registry
+from .align import AlignConfig, NoneConfig, PointGraph, align_reference
+from .doppdrive import DoppDriveConfig, DoppDriveTorch, keep_within_tolerance, radial_shift
+from .mfkde import GridKDE, MFKDEConfig, kde_density
+
+
+@dataclasses.dataclass(frozen=True)
+class PointMethod:
+    name: str
+    config_type: type
+    summary: str
+
+
+POINT_METHODS: Registry[PointMethod] = Registry("point preprocessing method")
+POINT_METHODS.register("none", PointMethod("none", NoneConfig, "the current frame, ROI applied"))
+POINT_METHODS.register("align", PointMethod("align", AlignConfig, "previous frames moved into the current frame"))
+POINT_METHODS.register("doppdrive", PointMethod("doppdrive", DoppDriveConfig,
+                                                "align + radial Doppler shift + per-point age limit"))
+POINT_METHODS.register("mfkde", PointMethod("mfkde", MFKDEConfig, "align + kernel density per point"))
+
+
+def point_config(method: str, config: Any = None, **params) -> Any:
+    spec = POINT_METHODS.get(method)
+    if config is not None:
+        if not isinstance(config, spec.config_type):
+            raise ConfigError(f"{method}: expected a {spec.config_type.__name__}, got {type(config).__name__}")
+        return dataclasses.replace(config, **params) if params else config
+    return spec.config_type.from_dict(params)
+
+
+def check_frames(frames: list[Frame], where: str) -> list[Frame]:
+    """Validate frames (shape, NaN, rigid poses, strictly decreasing times)."""
+    if not frames:
+        raise InputError(f"{where}: no frames; the current frame is required")
+    out = []
+    for k, f in enumerate(frames):
+        try:
+            out.append(check_frame(f.points, f.pose, f.timestamp, f"{where}: frame t-{k}"))
+        except RuntimeInputError as exc:
+            raise InputError(str(exc)) from None
+        if k and not out[k].timestamp < out[k - 1].timestamp:
+            raise InputError(f"{where}: frame t-{k} at {out[k].timestamp:.6f} s is not older than t-{k - 1} at "
+                             f"{out[k - 1].timestamp:.6f} s (timestamps out of order)")
+    return out
+
+
+def process_frames(frames: list[Frame], method: str = "mfkde", config: Any = None, *, backend: str = "reference",
+                   roi: Roi = PAPER_ROI, max_points: int = DEFAULT_MAX_POINTS) -> np.ndarray:
+    """Run a point method on ``frames`` (current first); returns float32 (N, 7).
+
+    Only the first ``config.frames`` frames are used. A frame with zero points is
+    valid and contributes nothing.
+    """
+    config = point_config(method, config)
+    frames = check_frames(list(frames)[:config.frames], method)
+    if backend == "reference":
+        return _reference(frames, method, config, roi)
+    if backend != "torch":
+        raise ConfigError(f"backend: expected 'torch' or 'reference', got {backend!r}")
+    module = point_module(method, config, roi=roi)
+    try:
+        inputs = pack_frames(frames, config.frames, max(max_points, max(len(f.points) for f in frames)))
+    except RuntimeInputError as exc:
+        raise InputError(str(exc)) from None
+    with torch.inference_mode():
+        out, valid = module(*(torch.as_tensor(inputs[k]) for k in ("points", "counts", "poses", "timestamps")))
+    return unpack_points(out.numpy(), valid.numpy())
+
+
+def _reference(frames: list[Frame], method: str, config: Any, roi: Roi) -> np.ndarray:
+    if method == "doppdrive":
+        tol = config.tangential_tolerance_m
+        pts = align_reference(frames, roi, shift=radial_shift,
+                              keep=lambda xyz, v, age: keep_within_tolerance(xyz, v, age, tol))
+    else:
+        pts = align_reference(frames, roi)
+    if method == "mfkde":
+        pts[:, 5] = kde_density(pts[:, :3], config.bandwidth_m).astype(np.float32)
+    return pts
+
+
+def point_module(method: str, config: Any = None, *, roi: Roi = PAPER_ROI) -> torch.nn.Module:
+    """The exportable graph of ``method`` (:class:`~.align.PointGraph`)."""
+    config = point_config(method, config)
+    doppdrive = DoppDriveTorch(config) if method == "doppdrive" else None
+    kde = GridKDE(config.bandwidth_m, roi) if method == "mfkde" else None
+    return PointGraph(roi, doppdrive, kde).eval()
