@@ -257,11 +257,17 @@ def preprocess_points(
 def bench_speed_cmd(
     only: str = typer.Option("tensor", "--only", help="tensor (full-size K-Radar tensor) or points."),
     repeat: int = typer.Option(7, "--repeat", help="Interleaved timed runs per contender (median reported)."),
-    exporter: str = typer.Option("dynamo", "--exporter", help="ONNX exporter: dynamo or torchscript."),
+    exporter: str = typer.Option("auto", "--exporter", help="ONNX exporter: dynamo, torchscript, or auto (the "
+                                 "one edgeradar export uses for that graph: dynamo for tensor graphs, torchscript "
+                                 "for point graphs, by measurement)."),
     seed: int = typer.Option(0, "--seed", help="Scene seed."),
     as_json: bool = typer.Option(True, "--json/--table", help="JSON (default) or a table."),
 ) -> None:
     """Time the preprocessing: numpy reference, torch module and ONNX graph side by side, as ratios."""
+    from .export import PREFERRED_EXPORTER
+
+    if exporter == "auto":
+        exporter = PREFERRED_EXPORTER["tensor" if only == "tensor" else "points"]
     from .errors import ConfigError
 
     if only == "tensor":

@@ -4,4 +4,4 @@
 - :mod:`.parity`       torch-vs-onnxruntime comparisons with stated tolerances
 """
 
-from .onnx_export import DEFAULT_OPSET, EXPORTERS, export_module, onnx_session
+from .onnx_export import DEFAULT_OPSET, EXPORTERS, PREFERRED_EXPORTER, ExportError, export_module, onnx_session

@@ -23,6 +23,10 @@ from edgeradar.errors import EdgeRadarError
 
 DEFAULT_OPSET = 18
 EXPORTERS = ("dynamo", "torchscript")
+# Which exporter each kind of graph uses, by measurement (docs/export.md): both export and
+# pass parity; for the point graphs the legacy exporter's graph runs ~25 % faster in
+# onnxruntime (5.4 vs 7.0 ms for MF-KDE at 5 x 1,000 points), for tensor graphs dynamo's.
+PREFERRED_EXPORTER = {"tensor": "dynamo", "points": "torchscript", "model": "dynamo"}
 
 
 class ExportError(EdgeRadarError):

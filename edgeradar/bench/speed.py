@@ -29,7 +29,7 @@ from ..sim.dataset import frame_rng, scene_rng
 from .common import machine_info
 
 
-def _interleaved(contenders: dict, repeat: int, warmup: int = 1) -> dict:
+def _interleaved(contenders: dict, repeat: int, warmup: int = 3) -> dict:
     for _ in range(warmup):
         for fn in contenders.values():
             fn()
