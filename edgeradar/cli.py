@@ -330,6 +330,17 @@ def bench_bandwidth_cmd(
     _print_json(bench_bandwidth(sequences=sequences, frames=frames, seed=seed))
 
 
+@bench_app.command("eval")
+def bench_eval_cmd(
+    frames: int = typer.Option(1000, "--frames", help="Frames."),
+    boxes: int = typer.Option(20, "--boxes", help="Ground-truth and predicted boxes per frame."),
+) -> None:
+    """Seconds to compute BEV AP, 3D AP and NDS on FRAMES x BOXES random boxes, as JSON."""
+    from .bench.eval import bench_eval
+
+    _print_json(bench_eval(frames=frames, boxes=boxes))
+
+
 @bench_app.command("sim")
 def bench_sim_cmd(
     repeat: int = typer.Option(5, "--repeat", help="Timed runs per step (median reported)."),
@@ -350,6 +361,45 @@ def bench_sim_cmd(
                 "point_frame_ms"):
         table.add_row(key.removesuffix("_ms"), f"{result[key]['median_ms']:.1f}")
     console.print(table)
+
+
+def _print_scores(result: dict, title: str) -> None:
+    table = Table(title=title)
+    for col in ("subset", "frames", "GT", "BEV AP@0.3", "3D AP@0.3", "NDS", "mATE", "mAVE"):
+        table.add_column(col, justify="right")
+
+    def row(name, r):
+        if r is None:
+            return
+        p = r["nds_parts"]
+        table.add_row(name, str(r["frames"]), str(r["gt_boxes"]), f"{r['bev_ap']:.2f}", f"{r['ap_3d']:.2f}",
+                      f"{r['nds']:.3f}", f"{p['mate']:.3f}", f"{p['mave']:.3f}")
+
+    row("all", result)
+    for w, r in result["by_weather"].items():
+        row(w, r)
+    row("adverse", result["adverse"])
+    if "fps" in result:
+        console.print(f"FPS (preprocessing + model, this machine): {result['fps']:.1f}")
+    console.print(table)
+
+
+@app.command("eval-boxes")
+def eval_boxes(
+    gt: Path = typer.Option(..., "--gt", help="Dataset folder with labels: K-Radar layout, point dataset or VoD."),
+    pred: Path = typer.Option(..., "--pred", help="Prediction folder: <sequence>/<frame>.txt lines "
+                              "'class x y z l w h yaw vx vy score'."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Score prediction files (any detector's) against a dataset: BEV AP, 3D AP at IoU 0.3, NDS, per weather."""
+    from .eval.ground_truth import load_ground_truth
+    from .eval.scoring import evaluate, read_prediction_dir
+
+    result = evaluate(load_ground_truth(gt), read_prediction_dir(pred))
+    if as_json:
+        _print_json(result)
+    else:
+        _print_scores(result, f"{pred} on {gt}")
 
 
 @app.command("demo")
