@@ -1,0 +1,79 @@
+"""The detector template: a list of stages, as OpenPCDet's ``Detector3DTemplate``.
+
+Every detector is ``features -> pillar (or voxel) encoder -> BEV canvas -> backbone -> anchor
+head``. Subclasses provide the encoder (``encode``: one frame's points to a canvas) and
+declare their config; the template provides the batched training forward and the
+single-frame export forward::
+
+    forward(points (M, C) float32, mask (M,) bool) -> cls_logits (A, H', W'),
+                                                      box_deltas (A*9, H', W'),
+                                                      dir_logits (A*2, H', W'),
+                                                      dropped (2,) int64  [points, pillars]
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+from torch import nn
+
+from edgeradar_runtime.postprocess import AnchorSpec
+
+from ..geometry import PAPER_ROI
+from .backbone import BEVBackbone
+from .features import FeatureEncoder
+from .grid import GridConfig
+from .head import SEDAN_ANCHOR, SEDAN_Z, AnchorHead
+
+
+class Detector(nn.Module):
+    """Base class; ``config`` is the model's frozen config dataclass."""
+
+    name = "detector"
+
+    def __init__(self, config, features: tuple[str, ...], stats: dict | None, grid: GridConfig, roi=PAPER_ROI):
+        super().__init__()
+        self.config = config
+        self.features = tuple(features)
+        self.grid = grid
+        self.roi = roi
+        self.encoder = FeatureEncoder(self.features, stats)
+        self.bev_shape = grid.shape(roi)
+
+    # subclasses: build self.bev_channels, self.backbone, self.head via _finish
+    def _finish(self, bev_channels: int, channels, layers, upsample: int) -> None:
+        self.backbone = BEVBackbone(bev_channels, channels, layers, upsample)
+        self.anchor_spec = self.make_anchor_spec()
+        self.head = AnchorHead(self.backbone.out_channels, self.anchor_spec.per_cell)
+
+    def make_anchor_spec(self) -> AnchorSpec:
+        h, w = self.bev_shape
+        (x0, x1), (y0, y1) = self.grid.ranges(self.roi)
+        return AnchorSpec((h // 2, w // 2), (x0, x1), (y0, y1), SEDAN_ANCHOR, SEDAN_Z)
+
+    def encode(self, points: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """One frame -> (canvas (C, H, W), dropped (2,) int64)."""
+        raise NotImplementedError
+
+    def head_maps(self, canvas: torch.Tensor):
+        return self.head(self.backbone(canvas))
+
+    def forward(self, points: torch.Tensor, mask: torch.Tensor):
+        canvas, dropped = self.encode(points, mask)
+        cls, box, direction = self.head_maps(canvas.unsqueeze(0))
+        return cls[0], box[0], direction[0], dropped
+
+    def forward_batch(self, points: list[torch.Tensor], masks: list[torch.Tensor]):
+        canvases = [self.encode(p, m)[0] for p, m in zip(points, masks)]
+        return self.head_maps(torch.stack(canvases))
+
+    def describe(self) -> dict:
+        return {"name": self.name, "config": self.config.to_dict(), "features": list(self.features),
+                "grid": self.grid.to_dict(), "bev_shape": list(self.bev_shape),
+                "anchors": self.anchor_spec.to_dict()}
+
+
+def frame_inputs(points: torch.Tensor, mask: torch.Tensor, features: tuple[str, ...]):
+    """xyz (M, 3) of the raw points (columns x, y, z come first in every feature list)."""
+    return points[:, :3]
