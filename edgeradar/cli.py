@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
@@ -382,6 +383,67 @@ def _print_scores(result: dict, title: str) -> None:
     if "fps" in result:
         console.print(f"FPS (preprocessing + model, this machine): {result['fps']:.1f}")
     console.print(table)
+
+
+@app.command("train")
+def train_cmd(
+    model: str = typer.Option(..., "--model", help="pointpillars | radarpillars | rpfa | mfnet | rtnh."),
+    data: Path = typer.Option(..., "--data", help="Training dataset: K-Radar layout (tensor methods) or a point "
+                              "dataset / VoD folder (point methods)."),
+    preprocess: str = typer.Option("p3dp", "--preprocess", help="p3dp | percentile | cfar (tensors) or "
+                                   "none | align | doppdrive | mfkde (points); default parameters."),
+    epochs: int = typer.Option(10, "--epochs", help="Passes over the dataset."),
+    out: Path = typer.Option(Path("model.pt"), "--out", help="Checkpoint to write (after every epoch)."),
+    batch_size: int = typer.Option(4, "--batch-size", help="Frames per step."),
+    lr: float = typer.Option(2e-3, "--lr", help="Peak learning rate (Adam, warm-up then cosine decay)."),
+    seed: int = typer.Option(0, "--seed", help="Seed: the same seed trains the same weights."),
+    with_density: bool = typer.Option(False, "--with-density", help="Tensor methods: add P3DP's density feature."),
+    max_pillars: int = typer.Option(6000, "--max-pillars", help="Non-empty pillars the model holds per frame."),
+    cache: Optional[Path] = typer.Option(None, "--cache", help="Folder for the cached preprocessing "
+                                         "[default ~/.cache/edgeradar or $EDGERADAR_CACHE]."),
+    resume: bool = typer.Option(False, "--resume", help="Continue the run saved in --out."),
+    as_json: bool = typer.Option(False, "--json", help="Print the training summary as JSON."),
+) -> None:
+    """Train a detector on preprocessed radar points; the checkpoint exports without extra arguments."""
+    from .models import GridConfig
+    from .predict import count_frames
+    from .train import TrainConfig, train
+
+    n = count_frames(data)
+    steps = epochs * -(-n // batch_size)
+    with progress_bar("preprocess (once, cached)", n, enabled=not as_json) as pre_adv, \
+            progress_bar(f"train {model}", steps, enabled=not as_json) as adv:
+        result = train(model, data, out, preprocess=preprocess, with_density=with_density,
+                       grid=GridConfig(max_pillars=max_pillars),
+                       config=TrainConfig(epochs=epochs, batch_size=batch_size, lr=lr, seed=seed),
+                       cache_dir=cache, resume=resume, progress=adv, preprocess_progress=pre_adv)
+    if as_json:
+        _print_json(result)
+        return
+    h = result["history"]
+    console.print(f"{model} ({result['parameters'] / 1e6:.3f} M parameters) on {result['dataset']['frames']} frames: "
+                  f"loss {h[0]['first_loss']:.3f} -> {h[-1]['last_loss']:.3f} in {result['steps']} steps; "
+                  f"{np.mean([e['seconds'] for e in h]):.1f} s per epoch -> {out}")
+
+
+@app.command("eval")
+def eval_cmd(
+    checkpoint: Path = typer.Argument(..., help="Checkpoint written by edgeradar train."),
+    data: Path = typer.Option(..., "--data", help="Dataset with labels (the kind the model was trained on)."),
+    save_predictions: Optional[Path] = typer.Option(None, "--save-predictions", help="Also write predictions as "
+                                                    "<sequence>/<frame>.txt (edgeradar eval-boxes reads them)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Run the model's preprocessing and the model on every frame: BEV AP, 3D AP (IoU 0.3), NDS, FPS, per weather."""
+    from .eval.model_eval import evaluate_checkpoint
+    from .predict import count_frames
+
+    with progress_bar("evaluate", count_frames(data), enabled=not as_json) as adv:
+        result = evaluate_checkpoint(checkpoint, data, save_predictions, progress=adv)
+    if as_json:
+        _print_json(result)
+    else:
+        _print_scores(result, f"{checkpoint} ({result['model']}, {result['preprocess']}) on {data}")
 
 
 @app.command("eval-boxes")

@@ -4,6 +4,9 @@ Three stages of 3x3 conv-BN-ReLU, each starting with a stride-2 conv (strides 2,
 the canvas), then each stage is brought back to stride 2 (1x1 conv, transposed convs with
 kernel = stride 2 and 4) and concatenated: ``3 * upsample_channels`` maps at half the
 canvas resolution feed the head.
+
+BatchNorm momentum is PyTorch's 0.1, not OpenPCDet's 0.01: with CPU-sized training runs
+(hundreds of steps) running statistics at 0.01 lag far behind the weights.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from torch import nn
 
 def conv_bn_relu(c_in: int, c_out: int, stride: int = 1) -> list[nn.Module]:
     return [nn.Conv2d(c_in, c_out, 3, stride=stride, padding=1, bias=False),
-            nn.BatchNorm2d(c_out, eps=1e-3, momentum=0.01), nn.ReLU()]
+            nn.BatchNorm2d(c_out, eps=1e-3, momentum=0.1), nn.ReLU()]
 
 
 class BEVBackbone(nn.Module):
@@ -33,7 +36,7 @@ class BEVBackbone(nn.Module):
                 up = nn.Conv2d(c, upsample, 1, bias=False)
             else:
                 up = nn.ConvTranspose2d(c, upsample, k, stride=k, bias=False)
-            self.ups.append(nn.Sequential(up, nn.BatchNorm2d(upsample, eps=1e-3, momentum=0.01), nn.ReLU()))
+            self.ups.append(nn.Sequential(up, nn.BatchNorm2d(upsample, eps=1e-3, momentum=0.1), nn.ReLU()))
             prev = c
         self.out_channels = 3 * upsample
 

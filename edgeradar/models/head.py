@@ -129,4 +129,5 @@ def detection_loss(outputs, targets: dict, config: HeadConfig) -> tuple[torch.Te
              * pos).sum() / n_pos
     total = (config.cls_weight * l_cls + config.box_weight * l_box + config.velocity_weight * l_vel
              + config.dir_weight * l_dir)
-    return total, {"cls": float(l_cls), "box": float(l_box), "velocity": float(l_vel), "direction": float(l_dir)}
+    parts = {"cls": l_cls, "box": l_box, "velocity": l_vel, "direction": l_dir}
+    return total, {k: float(v.detach()) for k, v in parts.items()}

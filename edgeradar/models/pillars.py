@@ -104,7 +104,7 @@ class PFNLayer(torch.nn.Module):
     def __init__(self, c_in: int, c_out: int):
         super().__init__()
         self.linear = torch.nn.Linear(c_in, c_out, bias=False)
-        self.norm = torch.nn.BatchNorm1d(c_out, eps=1e-3, momentum=0.01)
+        self.norm = torch.nn.BatchNorm1d(c_out, eps=1e-3, momentum=0.1)
 
     def point_features(self, x: torch.Tensor) -> torch.Tensor:
         p, n, _ = x.shape

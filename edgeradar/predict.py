@@ -1,0 +1,97 @@
+"""Inference with a checkpoint: the model's own preprocessing, the model, decoding and NMS.
+
+:class:`Predictor` runs the torch forms (the exported graphs' twins) and the runtime's
+numpy post-processing; :func:`predict_dataset` walks a dataset and times each frame
+(preprocessing + model + post-processing, file reading excluded) for FPS.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable, Iterator
+
+import numpy as np
+import torch
+
+from edgeradar_runtime.frames import Frame
+from edgeradar_runtime.postprocess import AnchorSpec, PostProcess, postprocess
+
+from .data import is_kradar_dataset, open_point_sequences
+from .data.kradar import KRadarDataset
+from .data.predictions import Predictions
+from .errors import FormatError
+from .preprocess.point_methods import point_config, process_frames
+from .preprocess.tensor_methods import extract_points, method_config
+from .train.checkpoint import load_checkpoint, model_from_checkpoint
+
+
+class Predictor:
+    def __init__(self, ckpt: dict | str | Path):
+        self.ckpt = load_checkpoint(ckpt) if not isinstance(ckpt, dict) else ckpt
+        self.model = model_from_checkpoint(self.ckpt)
+        self.spec = self.ckpt["preprocess"]
+        self.anchors = AnchorSpec.from_dict(self.ckpt["model"]["anchors"])
+        self.post = PostProcess.from_dict(self.ckpt["postprocess"])
+        self.cls = self.ckpt["class"]
+        if self.spec["kind"] == "tensor":
+            self.pre_config = method_config(self.spec["method"], **self.spec["params"])
+        else:
+            self.pre_config = point_config(self.spec["method"], **self.spec["params"])
+
+    def preprocess_tensor(self, x: np.ndarray, axes) -> np.ndarray:
+        return extract_points(x, axes, self.spec["method"], self.pre_config, with_density=self.spec["with_density"])
+
+    def preprocess_frames(self, frames: list[Frame]) -> np.ndarray:
+        return process_frames(frames, self.spec["method"], self.pre_config, backend="torch")
+
+    def raw(self, points: np.ndarray):
+        with torch.inference_mode():
+            pts = torch.as_tensor(np.ascontiguousarray(points, dtype=np.float32))
+            out = self.model(pts, torch.ones(len(pts), dtype=torch.bool))
+        return [o.numpy() for o in out]
+
+    def detect(self, points: np.ndarray) -> Predictions:
+        cls, box, direction, _ = self.raw(points)
+        d = postprocess(cls, box, direction, self.anchors, self.post)
+        return Predictions((self.cls,) * len(d["scores"]), d["boxes"], d["velocities"], d["scores"])
+
+
+def predict_dataset(predictor: Predictor, data_dir: str | Path,
+                    progress: Callable[..., None] | None = None) -> Iterator[tuple[tuple[str, str], Predictions, float]]:
+    """Yield ((sequence, frame), predictions, seconds of preprocessing + model + NMS) per frame."""
+    data_dir = Path(data_dir)
+    kind = predictor.spec["kind"]
+    if kind == "tensor":
+        if not is_kradar_dataset(data_dir):
+            raise FormatError(f"{data_dir}: the model reads {predictor.spec['method']} points of K-Radar tensors; "
+                              f"this is not a K-Radar-layout dataset")
+        ds = KRadarDataset(data_dir)
+        for frame in ds.frames():
+            cube = frame.cube()
+            axes = ds.axes_for_shape((64,) + cube.shape[1:], frame.tesseract_path)
+            t0 = time.perf_counter()
+            preds = predictor.detect(predictor.preprocess_tensor(cube, axes))
+            yield (frame.sequence.name, frame.stem), preds, time.perf_counter() - t0
+            if progress:
+                progress(1)
+        return
+    if is_kradar_dataset(data_dir):
+        raise FormatError(f"{data_dir}: the model reads {predictor.spec['method']} point clouds; this is a K-Radar tensor dataset")
+    n = predictor.pre_config.frames
+    for seq in open_point_sequences(data_dir):
+        history: list[Frame] = []
+        poses, times = seq.poses, seq.timestamps
+        for i, frame in enumerate(seq.frames):
+            history = [Frame(frame.points(), poses[i], float(times[i]))] + history[:n - 1]
+            t0 = time.perf_counter()
+            preds = predictor.detect(predictor.preprocess_frames(history))
+            yield (seq.name, frame.stem), preds, time.perf_counter() - t0
+            if progress:
+                progress(1)
+
+
+def count_frames(data_dir: str | Path) -> int:
+    if is_kradar_dataset(data_dir):
+        return len(KRadarDataset(data_dir).frames())
+    return sum(len(s.stems) for s in open_point_sequences(data_dir))

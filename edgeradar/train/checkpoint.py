@@ -1,0 +1,97 @@
+"""Checkpoints: data, never code.
+
+A checkpoint is a dict of tensors and plain types that loads with
+``torch.load(path, weights_only=True)``. It carries everything needed to rebuild,
+evaluate and export the model without extra arguments::
+
+    format, format_version, edgeradar_version, torch_version
+    model        name, config, features, grid, roi, feature_stats, bev_shape, anchors
+    preprocess   kind (tensor | points), method, params, with_density
+    class        the detected class (Sedan / Car)
+    postprocess  score threshold, NMS IoU, box limits
+    head         anchor assignment and loss weights
+    training     dataset summary, seed, epochs, steps, losses, seconds per epoch
+    state_dict   weights;  optimizer, rng  (to resume)
+
+Written to a temporary name and renamed. Loading checks the format and version and that
+the model is known, with one-line errors.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .. import __version__
+from .._io import atomic_path
+from ..errors import CheckpointError
+from ..geometry import Roi
+from ..models import GridConfig, build_model
+from ..models.registry import MODELS
+
+FORMAT = "edgeradar-checkpoint"
+FORMAT_VERSION = 1
+REQUIRED = ("model", "preprocess", "class", "postprocess", "head", "training", "state_dict")
+
+
+def plain(obj):
+    """Tensors as they are; everything else as plain Python types (what weights_only accepts)."""
+    if isinstance(obj, torch.Tensor):
+        return obj
+    if isinstance(obj, dict):
+        return {(k if isinstance(k, (str, int)) else str(k)): plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if obj is None or isinstance(obj, (bool, int, float, str)):
+        return obj
+    return str(obj)
+
+
+def save_checkpoint(path: str | Path, ckpt: dict) -> None:
+    ckpt = plain({"format": FORMAT, "format_version": FORMAT_VERSION, "edgeradar_version": __version__,
+                  "torch_version": str(torch.__version__), **ckpt})
+    with atomic_path(path) as tmp:
+        torch.save(ckpt, tmp)
+
+
+def load_checkpoint(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: checkpoint not found")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        first = str(exc).strip().splitlines()[0][:160] if str(exc).strip() else type(exc).__name__
+        raise CheckpointError(f"{path}: not a readable checkpoint (corrupt, or holds code?): {first}") from None
+    if not isinstance(ckpt, dict) or ckpt.get("format") != FORMAT:
+        raise CheckpointError(f"{path}: not an edgeradar checkpoint (no '{FORMAT}' format tag)")
+    version = ckpt.get("format_version")
+    if version != FORMAT_VERSION:
+        raise CheckpointError(f"{path}: checkpoint format version {version}; this edgeradar "
+                              f"({__version__}) reads version {FORMAT_VERSION}")
+    missing = [k for k in REQUIRED if k not in ckpt]
+    if missing:
+        raise CheckpointError(f"{path}: checkpoint lacks {', '.join(missing)}")
+    name = ckpt["model"].get("name")
+    if name not in MODELS:
+        raise CheckpointError(f"{path}: unknown model {name!r}; known: {', '.join(MODELS.names())}")
+    return ckpt
+
+
+def model_from_checkpoint(ckpt: dict, where: str = "checkpoint"):
+    """The detector of ``ckpt`` with its weights, in eval mode."""
+    m = ckpt["model"]
+    try:
+        model = build_model(m["name"], m["config"], m["features"], m["feature_stats"],
+                            GridConfig.from_dict(m["grid"]), Roi.from_dict(m["roi"]))
+        model.load_state_dict(ckpt["state_dict"])
+    except Exception as exc:
+        raise CheckpointError(f"{where}: weights do not fit the model {m.get('name')!r}: "
+                              f"{str(exc).splitlines()[0][:200]}") from None
+    return model.eval()

@@ -1,0 +1,73 @@
+"""Every detector builds, runs one frame and one training step, on the features it declares."""
+
+import numpy as np
+import pytest
+import torch
+
+from edgeradar.geometry import PAPER_ROI
+from edgeradar.models import MODELS, GridConfig, build_model
+from edgeradar.models.features import POINT_FEATURES, TENSOR_FEATURES, TENSOR_FEATURES_DENSITY
+from edgeradar.models.head import HeadConfig, assign_targets, detection_loss
+from edgeradar.models.pillars import Pillarizer
+
+CASES = [("pointpillars", POINT_FEATURES), ("pointpillars", TENSOR_FEATURES), ("radarpillars", POINT_FEATURES),
+         ("radarpillars", TENSOR_FEATURES_DENSITY), ("rpfa", TENSOR_FEATURES), ("mfnet", POINT_FEATURES),
+         ("rtnh", TENSOR_FEATURES)]
+
+
+def _points(features, n=800, seed=0):
+    rng = np.random.default_rng(seed)
+    pts = np.column_stack([rng.uniform(0.5, 72, n), rng.uniform(-15, 15, n), rng.uniform(-1.5, 3, n),
+                           rng.normal(size=(n, len(features) - 3))]).astype(np.float32)
+    if "power" in features:
+        pts[:, 3] = np.abs(pts[:, 3]) * 1e12
+    if "dt" in features:
+        pts[:, 6] = -0.1 * rng.integers(0, 5, n)
+    return pts
+
+
+@pytest.mark.parametrize("name, features", CASES)
+def test_forward_and_training_step(name, features):
+    torch.manual_seed(0)
+    model = build_model(name, None, features, None, GridConfig(max_pillars=1500), PAPER_ROI)
+    pts = torch.as_tensor(_points(features))
+    cls, box, direction, dropped = model(pts, torch.ones(len(pts), dtype=torch.bool))
+    h, w = model.anchor_spec.bev_shape
+    assert cls.shape == (2, h, w) and box.shape == (18, h, w) and direction.shape == (4, h, w)
+    assert dropped.shape == (2,)
+    boxes = np.array([[20.0, 2.0, -0.15, 4.5, 1.8, 1.5, 0.3]])
+    targets = assign_targets(model.anchor_spec, boxes, np.array([[3.0, 0.0]]), HeadConfig())
+    batch = {k: torch.as_tensor(v[None]) for k, v in targets.items()}
+    model.train()
+    loss, parts = detection_loss(model.forward_batch([pts], [torch.ones(len(pts), dtype=torch.bool)]), batch, HeadConfig())
+    loss.backward()
+    assert np.isfinite(float(loss)) and parts["box"] > 0
+    assert all(p.grad is not None for p in model.head.parameters())
+
+
+def test_registry_lists_models_and_refuses_unknown():
+    assert set(MODELS.names()) == {"pointpillars", "radarpillars", "rpfa", "mfnet", "rtnh"}
+    from edgeradar.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="unknown model 'yolo'; expected one of pointpillars"):
+        build_model("yolo", None, POINT_FEATURES, None, GridConfig(), PAPER_ROI)
+    with pytest.raises(ValueError, match="needs the dt feature"):
+        build_model("mfnet", None, TENSOR_FEATURES, None, GridConfig(), PAPER_ROI)
+
+
+def test_radarpillars_size_is_the_papers_order():
+    model = build_model("radarpillars", None, POINT_FEATURES, None, GridConfig(), PAPER_ROI)
+    n = sum(p.numel() for p in model.parameters())
+    assert 0.1e6 < n < 0.4e6  # the paper reports 0.27 M; uniform 32 channels
+
+
+def test_pillarizer_capacities_are_counted_not_silent():
+    grid = GridConfig(max_pillars=10, max_points_per_pillar=2)
+    p = Pillarizer(grid)
+    xyz = torch.tensor([[10.1, 0.1, 0.0]] * 5 + [[10.2 + 0.4 * k, 5.0, 0.0] for k in range(20)])
+    table = p(xyz, torch.zeros(len(xyz), 1), torch.ones(len(xyz), dtype=torch.bool))
+    # 21 pillars, 10 kept (cell order: the y = 0.1 pillar first); 3 points beyond 2 in it, 11 in dropped pillars
+    assert int(table.dropped_points) == 3 + 11
+    assert int(table.dropped_pillars) == 11
+    assert int(table.mask.sum()) == 2 + 9
+    assert int(table.valid.sum()) == 10
