@@ -446,6 +446,38 @@ def eval_cmd(
         _print_scores(result, f"{checkpoint} ({result['model']}, {result['preprocess']}) on {data}")
 
 
+@app.command("export")
+def export_cmd(
+    checkpoint: Path = typer.Argument(..., help="Checkpoint written by edgeradar train."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Bundle folder to write [default: next to the "
+                                       "checkpoint, <name>_bundle]."),
+    opset: int = typer.Option(18, "--opset", help="ONNX opset (18 by default; the dynamo exporter needs >= 18)."),
+    fp16: bool = typer.Option(False, "--fp16", help="Store the detector's weights in float16 (compute stays "
+                              "float32 on CPU)."),
+    max_points: int = typer.Option(1024, "--max-points", help="Point bundles: most points per frame the graph holds."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing bundle (only after the new one passed)."),
+    as_json: bool = typer.Option(False, "--json", help="Print {files, parity, opset} as JSON."),
+) -> None:
+    """Export a checkpoint to a deployable ONNX bundle (preprocess.onnx, model.onnx, manifest.json) and check
+    torch-vs-onnxruntime parity on simulated frames; exit 1 if parity fails (files kept as <out>.failed)."""
+    from .export.bundle import export_bundle
+
+    out = out or checkpoint.with_name(checkpoint.stem + "_bundle")
+    manifest = export_bundle(checkpoint, out, opset=opset, fp16=fp16, force=force, max_points=max_points)
+    p = manifest["parity"]
+    if as_json:
+        _print_json({"files": [str(out / f) for f in ("preprocess.onnx", "model.onnx", "manifest.json")],
+                     "parity": {"max_abs": p["max_abs"], "max_rel": p["max_rel"], "allclose": p["allclose"],
+                                "boxes_equal": p["boxes_equal"], "frames": p["frames"], "outputs": {**p["preprocess"],
+                                **p["model"]}},
+                     "opset": manifest["opset"], "exporters": manifest["exporters"]})
+        return
+    console.print(f"{out}: preprocess.onnx ({manifest['files']['preprocess.onnx']['bytes'] / 1e6:.2f} MB), "
+                  f"model.onnx ({manifest['files']['model.onnx']['bytes'] / 1e6:.2f} MB), manifest.json; opset {opset}")
+    console.print(f"parity on {p['frames']} simulated frames: max |onnx - torch| {p['max_abs']:.2e}, max rel "
+                  f"{p['max_rel']:.2e}, allclose {p['allclose']}, final boxes equal {p['boxes_equal']} ({p['boxes']} boxes)")
+
+
 @app.command("eval-boxes")
 def eval_boxes(
     gt: Path = typer.Option(..., "--gt", help="Dataset folder with labels: K-Radar layout, point dataset or VoD."),
@@ -500,28 +532,37 @@ def demo(
                           f"min {p['min']}, mean {p['mean']:.0f}, max {p['max']}")
 
 
+def _fail(exc: Exception, code: int = 2) -> None:
+    Console(stderr=True).print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+    sys.exit(code)
+
+
 def main() -> None:
-    """Console entry point: user errors become one line and exit status 2."""
+    """Console entry point: user errors become one line and exit status 2 (a failed parity check: 1)."""
+    from edgeradar_runtime.errors import BundleError, RuntimeInputError
+
     try:
         app(standalone_mode=False)
     except EdgeRadarError as exc:
-        Console(stderr=True).print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
-        sys.exit(2)
+        from .export.onnx_export import ParityError
+
+        _fail(exc, 1 if isinstance(exc, ParityError) else 2)
+    except (BundleError, RuntimeInputError) as exc:
+        _fail(exc)
     except FileExistsError as exc:
-        Console(stderr=True).print(f"[red]error:[/red] {exc} exists", highlight=False)
-        sys.exit(2)
+        _fail(f"{exc} exists")
     except (typer.Exit, SystemExit) as exc:
         code = getattr(exc, "exit_code", getattr(exc, "code", 0))
         sys.exit(code or 0)
     except typer.Abort:
         sys.exit(1)
-    except Exception as exc:  # click usage errors arrive here in standalone_mode=False
-        import click
-
-        if isinstance(exc, click.ClickException):
-            exc.show()
-            sys.exit(exc.exit_code)
-        raise
+    except typer.TyperException as exc:  # usage errors arrive here in standalone_mode=False
+        show = getattr(exc, "show", None)
+        if show is not None:
+            show()
+        else:
+            _fail(exc)
+        sys.exit(getattr(exc, "exit_code", 2))
 
 
 if __name__ == "__main__":

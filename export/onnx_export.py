@@ -23,14 +23,20 @@ from edgeradar.errors import EdgeRadarError
 
 DEFAULT_OPSET = 18
 EXPORTERS = ("dynamo", "torchscript")
-# Which exporter each kind of graph uses, by measurement (docs/export.md): both export and
-# pass parity; for the point graphs the legacy exporter's graph runs ~25 % faster in
-# onnxruntime (5.4 vs 7.0 ms for MF-KDE at 5 x 1,000 points), for tensor graphs dynamo's.
+# Which exporter each kind of graph uses, by measurement (docs/export.md). Preprocessing
+# graphs: both exporters pass parity; the legacy exporter's point graph runs ~25 % faster
+# in onnxruntime (5.4 vs 7.0 ms for MF-KDE at 5 x 1,000 points), dynamo's tensor graph is
+# as fast as the legacy one. Detector graphs: only the dynamo exporter's graph matches torch
+# (the legacy tracer's pillarization graph differs by up to ~1 on the head logits).
 PREFERRED_EXPORTER = {"tensor": "dynamo", "points": "torchscript", "model": "dynamo"}
 
 
 class ExportError(EdgeRadarError):
     """The module could not be exported (or checked) at the requested opset."""
+
+
+class ParityError(ExportError):
+    """The exported graphs do not reproduce the torch modules within tolerance."""
 
 
 @contextlib.contextmanager
@@ -42,7 +48,8 @@ def _quiet_exporter():
     for lg in loggers:
         lg.setLevel(logging.ERROR)
     try:
-        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()), \
+                contextlib.redirect_stderr(io.StringIO()):
             warnings.simplefilter("ignore")
             yield
     finally:
@@ -89,6 +96,11 @@ def export_module(module: torch.nn.Module, example_inputs: tuple, path: str | Pa
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise ExportError(f"export of {type(module).__name__} at opset {opset} with the {exporter} exporter "
                               f"failed: {first[:300]}") from None
+        written = {o.domain: o.version for o in onnx.load(str(tmp), load_external_data=False).opset_import}
+        if written.get("", written.get("ai.onnx")) != opset:
+            raise ExportError(f"export of {type(module).__name__}: its ops cannot be written at opset {opset} "
+                              f"(the {exporter} exporter produced opset {written.get('', written.get('ai.onnx'))}); "
+                              f"use --opset 18 or newer")
         try:
             onnx.checker.check_model(str(tmp), full_check=True)
         except Exception as exc:

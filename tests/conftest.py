@@ -1,10 +1,14 @@
-"""Shared fixtures: small simulated datasets (made once per session) and the real fixture files."""
+"""Shared fixtures: small simulated datasets and checkpoints (made once per session), the real fixture files."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import pytest
+
+from edgeradar.models import GridConfig
+from edgeradar.sim import simulate_points_dataset, simulate_tensor_dataset
+from edgeradar.train import TrainConfig, train
 
 FIXTURES = Path(__file__).parent / "fixtures"
 SMALL_SHAPE = (16, 64, 27, 9)  # K-Radar's extents on fewer bins
@@ -31,3 +35,38 @@ def point_dataset(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("sim") / "points"
     simulate_points_dataset(out, sequences=2, frames=8, seed=5)
     return out
+
+SMALL = {
+    "pointpillars": {"pfn_channels": 16, "channels": [16, 32, 32], "layers": [1, 1, 1], "upsample_channels": 16},
+    "radarpillars": {"channels": 16, "embed": 16, "layers": [1, 1, 1]},
+    "rpfa": {"pillar_channels": 16, "channels": [16, 32, 32], "layers": [1, 1, 1], "upsample_channels": 16},
+    "mfnet": {"pfn_channels": 16, "channels": [16, 32, 32], "layers": [1, 1, 1], "upsample_channels": 16},
+    "rtnh": {"voxel_channels": 8, "channels": [8, 16, 16], "upsample_channels": 16},
+}
+
+
+@pytest.fixture(scope="session")
+def export_data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("export_data")
+    simulate_tensor_dataset(root / "tensor", sequences=1, frames=2, seed=21, shape=(16, 64, 27, 9))
+    simulate_points_dataset(root / "points", sequences=1, frames=6, seed=22)
+    return root
+
+
+@pytest.fixture(scope="session")
+def checkpoint_for(export_data, tmp_path_factory):
+    """checkpoint_for(model, method) -> path (trained for 2 steps; cached per session)."""
+    made = {}
+    out = tmp_path_factory.mktemp("ckpts")
+
+    def make(model, method, steps=2, epochs=1):
+        key = (model, method, steps)
+        if key not in made:
+            data = export_data / ("tensor" if method in ("p3dp", "percentile", "cfar") else "points")
+            path = out / f"{model}_{method}_{steps}.pt"
+            train(model, data, path, preprocess=method, model_config=SMALL[model], grid=GridConfig(max_pillars=1500),
+                  config=TrainConfig(epochs=epochs, batch_size=2, max_steps=steps), cache_dir=out / "cache")
+            made[key] = path
+        return made[key]
+
+    return make

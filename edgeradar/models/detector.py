@@ -65,8 +65,10 @@ class Detector(nn.Module):
         return cls[0], box[0], direction[0], dropped
 
     def forward_batch(self, points: list[torch.Tensor], masks: list[torch.Tensor]):
-        canvases = [self.encode(p, m)[0] for p, m in zip(points, masks)]
-        return self.head_maps(torch.stack(canvases))
+        """Training forward over a list of frames; ``last_dropped`` keeps (points, pillars) dropped."""
+        encoded = [self.encode(p, m) for p, m in zip(points, masks)]
+        self.last_dropped = torch.stack([d for _, d in encoded]).sum(0).detach()
+        return self.head_maps(torch.stack([c for c, _ in encoded]))
 
     def describe(self) -> dict:
         return {"name": self.name, "config": self.config.to_dict(), "features": list(self.features),

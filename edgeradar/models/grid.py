@@ -24,13 +24,13 @@ class GridConfig(ValidatedConfig):
         BEV cell size (m).
     max_pillars : int, default=6000
         Non-empty pillars the graph holds; pillars past it are dropped and counted.
-    max_points_per_pillar : int, default=16
+    max_points_per_pillar : int, default=32
         Points per pillar kept (in input order); further points are dropped and counted.
     """
 
     pillar_size_m: float = 0.4
     max_pillars: int = 6000
-    max_points_per_pillar: int = 16
+    max_points_per_pillar: int = 32
 
     _constraints = {
         "pillar_size_m": positive(),

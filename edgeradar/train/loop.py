@@ -79,6 +79,8 @@ def _train(model: str, data: str | Path, out: str | Path, preprocess: str = "p3d
     out = Path(out)
     spec = preprocess_spec(preprocess, preprocess_params, with_density)
     samples = load_samples(data, spec, cache_dir, preprocess_progress)
+    if spec["kind"] == "tensor":
+        spec["axes"] = _dataset_axes(data)
     if not samples:
         raise ConfigError(f"train: {data} holds no frames")
     ckpt = None
@@ -116,6 +118,7 @@ def _train(model: str, data: str | Path, out: str | Path, preprocess: str = "p3d
         t0 = time.perf_counter()
         order = rng.permutation(len(samples))
         losses = []
+        dropped = np.zeros(2, dtype=np.int64)
         for b in range(steps_per_epoch):
             idx = order[b * config.batch_size:(b + 1) * config.batch_size]
             flips = rng.uniform(size=len(idx)) < 0.5 if config.flip else np.zeros(len(idx), bool)
@@ -130,17 +133,31 @@ def _train(model: str, data: str | Path, out: str | Path, preprocess: str = "p3d
             schedule.step()
             step += 1
             losses.append(float(loss.detach()))
+            dropped += net.last_dropped.numpy()
             if progress:
                 progress(1, epoch=epoch + 1, loss=losses[-1])
             if config.max_steps and step >= config.max_steps:
                 break
         history.append({"epoch": epoch + 1, "loss": float(np.mean(losses)), "first_loss": losses[0],
-                        "last_loss": losses[-1], "seconds": time.perf_counter() - t0, "steps": len(losses)})
+                        "last_loss": losses[-1], "seconds": time.perf_counter() - t0, "steps": len(losses),
+                        "dropped_points": int(dropped[0]), "dropped_pillars": int(dropped[1])})
         _save(out, net, spec, stats, head, opt, schedule, rng, history, epoch + 1, step, config, summary)
         if config.max_steps and step >= config.max_steps:
             break
     return {"checkpoint": str(out), "history": history, "steps": step, "dataset": summary,
             "parameters": int(sum(p.numel() for p in net.parameters()))}
+
+
+def _dataset_axes(data) -> dict:
+    """The bin axes of a tensor dataset (the bundle's preprocessing graph is built on them)."""
+    from ..data.kradar import KRadarDataset
+
+    ds = KRadarDataset(data)
+    frame = ds.frames()[0]
+    cube = frame.cube()
+    axes = ds.axes_for_shape((64,) + cube.shape[1:], frame.tesseract_path)
+    return {"doppler_mps": axes.doppler_mps.tolist(), "range_m": axes.range_m.tolist(),
+            "azimuth_deg": axes.azimuth_deg.tolist(), "elevation_deg": axes.elevation_deg.tolist()}
 
 
 def _stats(samples: list[Sample], spec: dict, rng) -> dict:

@@ -1,0 +1,188 @@
+"""``edgeradar export model.pt``: a deployable bundle the runtime reads without training code.
+
+The bundle is a folder::
+
+    preprocess.onnx   the checkpoint's preprocessing, parameters baked in
+                      tensor methods: DRAE tensor (D, R, A, E) float32 -> points (N, C), invalid ()
+                      point methods:  points (F, P, 5), counts (F,), poses (F, 4, 4) f64,
+                                      timestamps (F,) f64 -> features (F*P, 7), valid (F*P,)
+    model.onnx        the detector, pillarization included: points (M, C) f32, mask (M,) bool ->
+                      cls_logits (A, H, W), box_deltas (A*9, H, W), dir_logits (A*2, H, W), dropped (2,)
+    manifest.json     format version, I/O (names, dtypes, shapes, dynamic axes named), features, grid,
+                      ROI, class, anchors and box coding, post-processing, training summary, sha256 of
+                      each file, opset, exporters, versions, parity results
+
+and both graphs carry the key facts as ONNX metadata_props. The folder is built under a
+temporary name; after writing, the torch modules and onnxruntime run on simulated frames
+(:mod:`.parity`); if any raw output breaks ``allclose(atol=1e-4, rtol=1e-3)`` or the final
+boxes differ, the files are kept under ``<out>.failed`` and the export fails.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import onnx
+import onnxruntime
+import torch
+
+from edgeradar import __version__
+from edgeradar._io import write_json
+from edgeradar.data.axes import RadarAxes
+from edgeradar.errors import EdgeRadarError
+from edgeradar.geometry import Roi
+from edgeradar.preprocess.point_methods import point_config, point_module
+from edgeradar.preprocess.tensor_methods import method_config, tensor_module
+from edgeradar.train.checkpoint import load_checkpoint, model_from_checkpoint
+from edgeradar_runtime.frames import DEFAULT_MAX_POINTS, pack_frames
+from edgeradar_runtime.postprocess import BOX_CODE, DIR_OFFSET
+
+from .fp16 import FP16_TOLERANCE, fp16_weights
+from .onnx_export import DEFAULT_OPSET, PREFERRED_EXPORTER, ExportError, ParityError, export_module
+from .parity import check_parity, parity_frames
+
+BUNDLE_FORMAT = "edgeradar-bundle"
+BUNDLE_VERSION = 1
+POINT_INPUTS = ("points", "counts", "poses", "timestamps")
+MODEL_OUTPUTS = ("cls_logits", "box_deltas", "dir_logits", "dropped")
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _axes(ckpt: dict) -> RadarAxes:
+    a = ckpt["preprocess"].get("axes")
+    if a is None:
+        from edgeradar.data.axes import kradar_axes
+
+        return kradar_axes()
+    return RadarAxes(np.asarray(a["doppler_mps"]), np.asarray(a["range_m"]), np.asarray(a["azimuth_deg"]),
+                     np.asarray(a["elevation_deg"]))
+
+
+def _set_metadata(path: Path, facts: dict) -> None:
+    model = onnx.load(str(path))
+    del model.metadata_props[:]
+    for k, v in facts.items():
+        entry = model.metadata_props.add()
+        entry.key, entry.value = k, v if isinstance(v, str) else json.dumps(v)
+    model.producer_name, model.producer_version = "edgeradar", __version__
+    onnx.save(model, str(path))
+
+
+def _io(path: Path) -> dict:
+    model = onnx.load(str(path), load_external_data=False)
+    def describe(values):
+        out = []
+        for v in values:
+            t = v.type.tensor_type
+            shape = [d.dim_param if d.dim_param else d.dim_value for d in t.shape.dim]
+            out.append({"name": v.name, "dtype": onnx.helper.tensor_dtype_to_np_dtype(t.elem_type).name,
+                        "shape": shape})
+        return out
+    return {"inputs": describe(model.graph.input), "outputs": describe(model.graph.output)}
+
+
+def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAULT_OPSET, fp16: bool = False,
+                  force: bool = False, max_points: int = DEFAULT_MAX_POINTS, exporters: dict | None = None,
+                  parity_seeds: tuple[int, ...] = (0, 1, 2)) -> dict:
+    """Write the bundle of ``checkpoint`` to ``out``; returns the manifest (parity included)."""
+    ckpt = load_checkpoint(checkpoint)
+    out = Path(out)
+    if out.exists() and not force:
+        raise ExportError(f"export: {out} exists; choose another --out or pass --force")
+    if not 7 <= opset <= 25:
+        raise ExportError(f"export: opset {opset} is outside what the exporters write (7-25)")
+    exporters = {**PREFERRED_EXPORTER, **(exporters or {})}
+    spec = ckpt["preprocess"]
+    model = model_from_checkpoint(ckpt, str(checkpoint))
+    roi = Roi.from_dict(ckpt["model"]["roi"])
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        frames = parity_frames(ckpt, _axes(ckpt) if spec["kind"] == "tensor" else None, parity_seeds, max_points)
+        if spec["kind"] == "tensor":
+            axes = _axes(ckpt)
+            pre = tensor_module(axes, spec["method"], method_config(spec["method"], **spec["params"]),
+                                input_kind="tensor", with_density=spec["with_density"], roi=roi)
+            example = (torch.as_tensor(frames[0]["tensor"]),)
+            export_module(pre, example, tmp / "preprocess.onnx", input_names=["tensor"],
+                          output_names=["points", "invalid"], opset=opset, exporter=exporters["tensor"])
+        else:
+            cfg = point_config(spec["method"], **spec["params"])
+            pre = point_module(spec["method"], cfg, roi=roi)
+            feeds = frames[0]["packed"]
+            export_module(pre, tuple(torch.as_tensor(feeds[k]) for k in POINT_INPUTS), tmp / "preprocess.onnx",
+                          input_names=list(POINT_INPUTS), output_names=["features", "valid"], opset=opset,
+                          exporter=exporters["points"])
+        pts = torch.as_tensor(frames[0]["model_points"])
+        mask = torch.ones(len(pts), dtype=torch.bool)
+        export_module(model, (pts, mask), tmp / "model.onnx", input_names=["points", "mask"],
+                      output_names=list(MODEL_OUTPUTS), opset=opset, exporter=exporters["model"],
+                      dynamic_axes={"points": {0: "num_points"}, "mask": {0: "num_points"}})
+        if fp16:
+            onnx.save(fp16_weights(onnx.load(str(tmp / "model.onnx"))), str(tmp / "model.onnx"))
+            onnx.checker.check_model(str(tmp / "model.onnx"), full_check=True)
+        facts = {
+            "edgeradar_format": f"{BUNDLE_FORMAT}/{BUNDLE_VERSION}", "edgeradar_version": __version__,
+            "model": ckpt["model"]["name"], "class": ckpt["class"], "features": ckpt["model"]["features"],
+            "preprocess": {"method": spec["method"], "params": spec["params"], "kind": spec["kind"]},
+            "roi": ckpt["model"]["roi"], "opset": opset,
+        }
+        _set_metadata(tmp / "preprocess.onnx", {**facts, "graph": "preprocess"})
+        _set_metadata(tmp / "model.onnx", {**facts, "graph": "model", "anchors": ckpt["model"]["anchors"],
+                                           "postprocess": ckpt["postprocess"], "fp16_weights": fp16})
+        parity = check_parity(pre, model, tmp / "preprocess.onnx", tmp / "model.onnx", ckpt, frames,
+                              FP16_TOLERANCE if fp16 else None)
+        manifest = {
+            "format": BUNDLE_FORMAT, "format_version": BUNDLE_VERSION,
+            "preprocess": {**spec, "graph": "preprocess.onnx", **_io(tmp / "preprocess.onnx"),
+                           **({"max_points": max_points, "frames": point_config(spec["method"], **spec["params"]).frames,
+                               "input_columns": ["x", "y", "z", "rcs", "v_r"]} if spec["kind"] == "points" else {}),
+                           **({"shape": list(_axes(ckpt).shape)} if spec["kind"] == "tensor" else {})},
+            "model": {"name": ckpt["model"]["name"], "graph": "model.onnx", **_io(tmp / "model.onnx"),
+                      "features": ckpt["model"]["features"], "config": ckpt["model"]["config"],
+                      "grid": ckpt["model"]["grid"], "bev_shape": ckpt["model"]["bev_shape"],
+                      "fp16_weights": fp16},
+            "roi": ckpt["model"]["roi"], "class": ckpt["class"],
+            "anchors": ckpt["model"]["anchors"],
+            "box_coding": {"code": list(BOX_CODE), "kind": "residual", "dir_offset": DIR_OFFSET, "dir_bins": 2},
+            "postprocess": ckpt["postprocess"],
+            "training": {k: v for k, v in ckpt["training"].items() if k != "history"},
+            "opset": opset, "exporters": {"preprocess": exporters[spec["kind"]], "model": exporters["model"]},
+            "versions": {"edgeradar": __version__, "torch": str(torch.__version__), "onnx": onnx.__version__,
+                         "onnxruntime": onnxruntime.__version__},
+            "parity": parity,
+            "files": {name: {"sha256": _sha256(tmp / name), "bytes": (tmp / name).stat().st_size}
+                      for name in ("preprocess.onnx", "model.onnx")},
+        }
+        write_json(tmp / "manifest.json", manifest)
+        if not parity["ok"]:
+            failed = out.with_name(out.name + ".failed")
+            shutil.rmtree(failed, ignore_errors=True)
+            os.replace(tmp, failed)
+            raise ParityError(f"export: parity failed (max_abs {parity['max_abs']:.3g}, max_rel {parity['max_rel']:.3g}, "
+                              f"boxes_equal {parity['boxes_equal']}); files kept in {failed}")
+        if out.exists():
+            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+            os.replace(out, old)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+        return manifest
+    except BaseException:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+        raise

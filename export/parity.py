@@ -1,0 +1,150 @@
+"""Torch-vs-onnxruntime parity of a bundle, on frames from the simulator.
+
+For each frame: the preprocessing graph against its torch module, and the detector
+graph against the torch detector on the same points; then both raw head outputs go
+through the same decoding and NMS and the final boxes are compared. Tolerances: every
+raw output must satisfy ``numpy.allclose(onnx, torch, atol=1e-4, rtol=1e-3)``; boxes are
+equal when both sides keep the same number of boxes and every value agrees within 1e-3
+(integer outputs: exactly). Reported: the largest absolute and relative difference per
+output, with ``max_rel = max |onnx - torch| / (|torch| + 1e-6)``.
+
+Frames: simulated frames of the checkpoint's kind for each seed, plus edge cases: for
+point graphs a frame with 2 points and a frame with the maximum number of points; for
+tensor graphs a frame with no road users (noise and clutter only).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from edgeradar.preprocess.point_methods import point_config
+from edgeradar.sim import SceneModel, SequenceScene, TensorRenderer, render_points, weather_model
+from edgeradar.sim.config import PointSensorModel
+from edgeradar.sim.dataset import frame_rng, scene_rng
+from edgeradar_runtime.frames import Frame, pack_frames
+from edgeradar_runtime.postprocess import AnchorSpec, PostProcess, postprocess
+
+from .onnx_export import onnx_session
+
+ATOL, RTOL, BOX_ATOL = 1e-4, 1e-3, 1e-3
+POINT_INPUTS = ("points", "counts", "poses", "timestamps")
+
+
+def _tensor_frames(axes, seeds):
+    renderer = TensorRenderer(axes)
+    out = []
+    for s in seeds:
+        frame = SequenceScene(SceneModel(), 1, scene_rng(1000 + s, 0)).frame(0)
+        out.append(renderer.render(frame, weather_model(("normal", "rain", "heavysnow")[s % 3]), frame_rng(1000 + s, 0, 0))[0])
+    empty = SequenceScene(SceneModel(cars_min=0, cars_max=0, trucks_max=0, pedestrians_max=0, cyclists_max=0,
+                                     crossing_car_probability=0.0), 1, scene_rng(999, 0)).frame(0)
+    out.append(renderer.render(empty, weather_model("normal"), frame_rng(999, 0, 0))[0])
+    return out
+
+
+def _point_histories(n_frames, seeds, max_points):
+    out = []
+    for s in seeds:
+        scene = SequenceScene(SceneModel(), n_frames, scene_rng(2000 + s, 0))
+        frames = []
+        for i in range(n_frames):
+            fr = scene.frame(i)
+            pts = render_points(fr, PointSensorModel(), weather_model("normal"), frame_rng(2000 + s, 0, i))
+            frames.append(Frame(pts[:max_points], fr.ego_pose, fr.time_s))
+        out.append(frames[::-1])
+    base = out[0]
+    few = [Frame(base[0].points[:2], base[0].pose, base[0].timestamp)] + base[1:]
+    rng = np.random.default_rng(0)
+    full_pts = np.resize(base[0].points, (max_points, 5)).copy()
+    full_pts[:, :3] += rng.normal(0, 0.05, (max_points, 3)).astype(np.float32)
+    full = [Frame(full_pts, base[0].pose, base[0].timestamp)] + base[1:]
+    return out + [few, full]
+
+
+def parity_frames(ckpt: dict, axes, seeds=(0, 1, 2), max_points: int = 1024) -> list[dict]:
+    """Frames for the parity check, each with its model input (the torch preprocessing output)."""
+    from edgeradar.predict import Predictor
+
+    pred = Predictor(ckpt)
+    spec = ckpt["preprocess"]
+    frames = []
+    if spec["kind"] == "tensor":
+        for drae in _tensor_frames(axes, seeds):
+            frames.append({"tensor": drae, "model_points": pred.preprocess_tensor(drae, axes)})
+        return frames
+    n = point_config(spec["method"], **spec["params"]).frames
+    for history in _point_histories(n, seeds, max_points):
+        packed = pack_frames(history, n, max_points)
+        frames.append({"packed": packed, "model_points": pred.preprocess_frames(history)})
+    return frames
+
+
+def _diff(onnx_out, torch_out, atol: float = ATOL, rtol: float = RTOL) -> dict:
+    a, b = np.asarray(onnx_out), np.asarray(torch_out)
+    if a.shape != b.shape:
+        return {"max_abs": float("inf"), "max_rel": float("inf"), "allclose": False, "shape": [list(a.shape), list(b.shape)]}
+    if a.dtype.kind in "biu" or b.dtype.kind in "biu":
+        same = bool(np.array_equal(a, b))
+        d = float(np.abs(a.astype(np.float64) - b.astype(np.float64)).max()) if a.size else 0.0
+        return {"max_abs": d, "max_rel": d, "allclose": same}
+    if a.size == 0:
+        return {"max_abs": 0.0, "max_rel": 0.0, "allclose": True}
+    a64, b64 = a.astype(np.float64), b.astype(np.float64)
+    err = np.abs(a64 - b64)
+    return {"max_abs": float(err.max()), "max_rel": float((err / (np.abs(b64) + 1e-6)).max()),
+            "allclose": bool(np.allclose(a64, b64, atol=atol, rtol=rtol))}
+
+
+def _merge(acc: dict, name: str, d: dict) -> None:
+    cur = acc.setdefault(name, {"max_abs": 0.0, "max_rel": 0.0, "allclose": True})
+    cur["max_abs"] = max(cur["max_abs"], d["max_abs"])
+    cur["max_rel"] = max(cur["max_rel"], d["max_rel"])
+    cur["allclose"] = cur["allclose"] and d["allclose"]
+
+
+def _boxes_equal(a: dict, b: dict, atol: float = BOX_ATOL) -> bool:
+    if len(a["scores"]) != len(b["scores"]):
+        return False
+    return all(np.allclose(a[k], b[k], atol=atol, rtol=0) for k in ("boxes", "velocities", "scores"))
+
+
+def check_parity(pre_module, model, pre_path, model_path, ckpt: dict, frames: list[dict],
+                 tolerance: dict | None = None) -> dict:
+    """Compare graphs and torch modules on ``frames``; ``tolerance`` overrides the model graph's."""
+    tol = {"atol": ATOL, "rtol": RTOL, "boxes_atol": BOX_ATOL, **(tolerance or {})}
+    pre_sess, model_sess = onnx_session(pre_path), onnx_session(model_path)
+    spec = AnchorSpec.from_dict(ckpt["model"]["anchors"])
+    post = PostProcess.from_dict(ckpt["postprocess"])
+    pre_acc, model_acc = {}, {}
+    boxes_equal, n_boxes = True, 0
+    for fr in frames:
+        with torch.inference_mode():
+            if "tensor" in fr:
+                t_out = [o.numpy() for o in pre_module(torch.as_tensor(fr["tensor"]))]
+                o_out = pre_sess.run(None, {"tensor": fr["tensor"]})
+                names = ("points", "invalid")
+            else:
+                feeds = fr["packed"]
+                t_out = [o.numpy() for o in pre_module(*(torch.as_tensor(feeds[k]) for k in POINT_INPUTS))]
+                o_out = pre_sess.run(None, {k: feeds[k] for k in POINT_INPUTS})
+                names = ("features", "valid")
+            for name, o, t in zip(names, o_out, t_out):
+                _merge(pre_acc, name, _diff(o, t))
+            pts = np.ascontiguousarray(fr["model_points"], dtype=np.float32)
+            mask = np.ones(len(pts), dtype=bool)
+            t_model = [o.numpy() for o in model(torch.as_tensor(pts), torch.as_tensor(mask))]
+        o_model = model_sess.run(None, {"points": pts, "mask": mask})
+        for name, o, t in zip(("cls_logits", "box_deltas", "dir_logits", "dropped"), o_model, t_model):
+            _merge(model_acc, name, _diff(o, t, tol["atol"], tol["rtol"]))
+        a = postprocess(o_model[0], o_model[1], o_model[2], spec, post)
+        b = postprocess(t_model[0], t_model[1], t_model[2], spec, post)
+        boxes_equal &= _boxes_equal(a, b, tol["boxes_atol"])
+        n_boxes += len(b["scores"])
+    every = list(pre_acc.values()) + list(model_acc.values())
+    allclose = all(d["allclose"] for d in every)
+    return {"frames": len(frames), "preprocess": pre_acc, "model": model_acc,
+            "max_abs": max(d["max_abs"] for d in every), "max_rel": max(d["max_rel"] for d in every),
+            "allclose": allclose, "boxes_equal": bool(boxes_equal), "boxes": n_boxes,
+            "tolerance": {"preprocess": {"atol": ATOL, "rtol": RTOL}, "model": tol},
+            "ok": bool(allclose and boxes_equal)}
