@@ -502,7 +502,7 @@ def demo(
     seed: int = typer.Option(0, "--seed", help="Random seed."),
     as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
 ) -> None:
-    """Run the toolkit end to end on simulated data and report each step."""
+    """Run the toolkit end to end on simulated data: simulate, preprocess, train, evaluate, export, run."""
     from .demo import run_demo
 
     report = run_demo(out, seed=seed, progress=(None if as_json else lambda name, total: progress_bar(name, total)))
@@ -511,7 +511,8 @@ def demo(
         return
     for step in report["steps"]:
         console.rule(step["step"])
-        console.print(f"written to {step['path']}")
+        if "path" in step:
+            console.print(f"written to {step['path']}")
         if "shape" in step:
             console.print(f"tensor shape (Doppler, range, azimuth, elevation): {tuple(step['shape'])}")
             table = Table()
@@ -526,10 +527,28 @@ def demo(
             for k, v in step["mean_power_share"].items():
                 shares.add_row(k, f"{100 * v:.3f} %")
             console.print(shares)
-        if "points_per_frame" in step:
+        elif "methods" in step:
+            table = Table()
+            for col in ("method", "points / frame", "within 1 m of a road user", "> 2 m from all"):
+                table.add_column(col, justify="right")
+            for m, r in step["methods"].items():
+                table.add_row(m, f"{r['points']:.0f}", f"{r['on_object']:.3f}", f"{r['on_clutter']:.3f}")
+            console.print(table)
+        elif "points_per_frame" in step:
             p = step["points_per_frame"]
-            console.print(f"{step['frames']} frames in {len(step['sequences'])} sequences; points per frame "
-                          f"min {p['min']}, mean {p['mean']:.0f}, max {p['max']}")
+            console.print(f"points per frame min {p['min']}, mean {p['mean']:.0f}, max {p['max']}")
+        if "bev_ap" in step:
+            console.print(f"{step['parameters'] / 1e6:.3f} M parameters, {step['steps']} steps, loss "
+                          f"{step['first_loss']:.3f} -> {step['last_loss']:.3f}; on its training frames: BEV AP "
+                          f"{step['bev_ap']:.1f}, 3D AP {step['ap_3d']:.1f}, NDS {step['nds']:.3f}, "
+                          f"{step['fps']:.1f} FPS (preprocessing + model, this machine)")
+        if "parity" in step:
+            p = step["parity"]
+            console.print(f"files {step['files']}; parity on {p['frames']} frames: max abs {p['max_abs']:.2e}, "
+                          f"allclose {p['allclose']}, boxes equal {p['boxes_equal']}")
+        if "ms_per_frame" in step:
+            console.print(f"{step['frames']} frames, {step['detections']} detections, "
+                          f"{step['ms_per_frame']:.1f} ms per frame (median)")
 
 
 def _fail(exc: Exception, code: int = 2) -> None:

@@ -21,8 +21,9 @@ from .data import is_kradar_dataset, open_point_sequences
 from .data.kradar import KRadarDataset
 from .data.predictions import Predictions
 from .errors import FormatError
-from .preprocess.point_methods import point_config, process_frames
-from .preprocess.tensor_methods import extract_points, method_config
+from .preprocess.point_methods import check_frames, point_config, point_module, run_point_module
+from .preprocess.tensor_common import check_cube, reduce_input
+from .preprocess.tensor_methods import method_config, tensor_module
 from .train.checkpoint import load_checkpoint, model_from_checkpoint
 
 
@@ -39,11 +40,31 @@ class Predictor:
         else:
             self.pre_config = point_config(self.spec["method"], **self.spec["params"])
 
+        self._modules: dict = {}
+
     def preprocess_tensor(self, x: np.ndarray, axes) -> np.ndarray:
-        return extract_points(x, axes, self.spec["method"], self.pre_config, with_density=self.spec["with_density"])
+        """The checkpoint's tensor method (torch graph, built once per input kind and axes)."""
+        x = np.asarray(x)
+        kind = "cube" if x.ndim == 4 and x.shape[0] == 2 and axes.shape[0] != 2 else "tensor"
+        key = (kind, axes.shape, float(axes.range_m[-1]))
+        if key not in self._modules:
+            self._modules[key] = tensor_module(axes, self.spec["method"], self.pre_config, input_kind=kind,
+                                               with_density=self.spec["with_density"])
+        reduce_shape_ok = x.shape == (axes.shape if kind == "tensor" else (2,) + axes.shape[1:])
+        if not reduce_shape_ok:
+            reduce_input(x, axes, self.spec["method"])  # raises the one-line shape error
+        with torch.inference_mode():
+            points, invalid = self._modules[key](torch.as_tensor(np.ascontiguousarray(x, dtype=np.float32)))
+        if int(invalid):
+            check_cube(reduce_input(x, axes, self.spec["method"]), self.spec["method"])
+        return points.numpy()
 
     def preprocess_frames(self, frames: list[Frame]) -> np.ndarray:
-        return process_frames(frames, self.spec["method"], self.pre_config, backend="torch")
+        """The checkpoint's point method (torch graph, built once)."""
+        if "points" not in self._modules:
+            self._modules["points"] = point_module(self.spec["method"], self.pre_config)
+        frames = check_frames(list(frames)[:self.pre_config.frames], self.spec["method"])
+        return run_point_module(self._modules["points"], frames, self.pre_config.frames)
 
     def raw(self, points: np.ndarray):
         with torch.inference_mode():

@@ -78,9 +78,14 @@ def process_frames(frames: list[Frame], method: str = "mfkde", config: Any = Non
         return _reference(frames, method, config, roi)
     if backend != "torch":
         raise ConfigError(f"backend: expected 'torch' or 'reference', got {backend!r}")
-    module = point_module(method, config, roi=roi)
+    return run_point_module(point_module(method, config, roi=roi), frames, config.frames, max_points)
+
+
+def run_point_module(module: torch.nn.Module, frames: list[Frame], num_frames: int,
+                     max_points: int = DEFAULT_MAX_POINTS) -> np.ndarray:
+    """Pack ``frames`` (validated, current first) and run a built :func:`point_module`; (N, 7)."""
     try:
-        inputs = pack_frames(frames, config.frames, max(max_points, max(len(f.points) for f in frames)))
+        inputs = pack_frames(frames, num_frames, max(max_points, max(len(f.points) for f in frames)))
     except RuntimeInputError as exc:
         raise InputError(str(exc)) from None
     with torch.inference_mode():
