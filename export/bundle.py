@@ -20,7 +20,6 @@ boxes differ, the files are kept under ``<out>.failed`` and the export fails.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import shutil
@@ -33,14 +32,14 @@ import onnxruntime
 import torch
 
 from edgeradar import __version__
-from edgeradar._io import write_json
+from edgeradar._io import replace_dir, write_json
 from edgeradar.data.axes import RadarAxes
-from edgeradar.errors import EdgeRadarError
 from edgeradar.geometry import Roi
 from edgeradar.preprocess.point_methods import point_config, point_module
 from edgeradar.preprocess.tensor_methods import method_config, tensor_module
 from edgeradar.train.checkpoint import load_checkpoint, model_from_checkpoint
-from edgeradar_runtime.frames import DEFAULT_MAX_POINTS, pack_frames
+from edgeradar_runtime.frames import DEFAULT_MAX_POINTS
+from edgeradar_runtime.pipeline import file_sha256
 from edgeradar_runtime.postprocess import BOX_CODE, DIR_OFFSET
 
 from .fp16 import FP16_TOLERANCE, fp16_weights
@@ -51,14 +50,6 @@ BUNDLE_FORMAT = "edgeradar-bundle"
 BUNDLE_VERSION = 1
 POINT_INPUTS = ("points", "counts", "poses", "timestamps")
 MODEL_OUTPUTS = ("cls_logits", "box_deltas", "dir_logits", "dropped")
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _axes(ckpt: dict) -> RadarAxes:
@@ -164,7 +155,7 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
             "versions": {"edgeradar": __version__, "torch": str(torch.__version__), "onnx": onnx.__version__,
                          "onnxruntime": onnxruntime.__version__},
             "parity": parity,
-            "files": {name: {"sha256": _sha256(tmp / name), "bytes": (tmp / name).stat().st_size}
+            "files": {name: {"sha256": file_sha256(tmp / name), "bytes": (tmp / name).stat().st_size}
                       for name in ("preprocess.onnx", "model.onnx")},
         }
         write_json(tmp / "manifest.json", manifest)
@@ -174,13 +165,7 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
             os.replace(tmp, failed)
             raise ParityError(f"export: parity failed (max_abs {parity['max_abs']:.3g}, max_rel {parity['max_rel']:.3g}, "
                               f"boxes_equal {parity['boxes_equal']}); files kept in {failed}")
-        if out.exists():
-            old = out.with_name(f".{out.name}.old-{os.getpid()}")
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
+        replace_dir(tmp, out)
         return manifest
     except BaseException:
         if tmp.exists():

@@ -16,7 +16,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Mapping
 
-import numpy as np
 
 from ..data.kradar import WEATHERS
 from ..data.predictions import Predictions, read_predictions

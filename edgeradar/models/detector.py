@@ -13,7 +13,6 @@ single-frame export forward::
 
 from __future__ import annotations
 
-import dataclasses
 
 import torch
 from torch import nn
@@ -74,8 +73,3 @@ class Detector(nn.Module):
         return {"name": self.name, "config": self.config.to_dict(), "features": list(self.features),
                 "grid": self.grid.to_dict(), "bev_shape": list(self.bev_shape),
                 "anchors": self.anchor_spec.to_dict()}
-
-
-def frame_inputs(points: torch.Tensor, mask: torch.Tensor, features: tuple[str, ...]):
-    """xyz (M, 3) of the raw points (columns x, y, z come first in every feature list)."""
-    return points[:, :3]

@@ -15,7 +15,6 @@ import numpy as np
 import torch
 
 from .._config import Interval, ValidatedConfig
-from ..data.axes import RadarAxes
 from .tensor_common import CellGeometry, DogDensity, TensorFront, TensorGrid, crop_bins, points_from_indices, top_k
 
 

@@ -12,16 +12,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
 
 from edgeradar_runtime.frames import Frame
 
 from .. import __version__
-from .._io import atomic_dir, write_json, write_npy
+from .._io import atomic_dir, write_npy
 from ..data import open_point_sequences
-from ..errors import EdgeRadarError, InputError
+
 from ..geometry import PAPER_ROI
 from .align import OUTPUT_COLUMNS
+from .output import check_output, finish_manifest
 from .point_methods import point_config, process_frames
 
 
@@ -34,9 +34,7 @@ def preprocess_points_dataset(in_dir: str | Path, out_dir: str | Path, method: s
                               progress: Callable[..., None] | None = None) -> dict:
     """Process every frame; returns the manifest."""
     sequences = open_point_sequences(in_dir)
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not force:
-        raise InputError(f"preprocess: {out_dir} exists; choose another --out or pass --force")
+    out_dir = check_output(out_dir, force)
     config = point_config(method, config)
     manifest = {"format": "edgeradar-points/1", "kind": "points", "edgeradar_version": __version__,
                 "input": str(Path(in_dir)), "method": method, "params": config.to_dict(),
@@ -48,10 +46,7 @@ def preprocess_points_dataset(in_dir: str | Path, out_dir: str | Path, method: s
             frames = seq.frames
             poses, times = seq.poses, seq.timestamps  # read (and validated) once per sequence
             for i, frame in enumerate(frames):
-                try:
-                    current = Frame(frame.points(), poses[i], float(times[i]))
-                except EdgeRadarError:
-                    raise
+                current = Frame(frame.points(), poses[i], float(times[i]))
                 history = [current] + history[:config.frames - 1]
                 pts = process_frames(history, method, config, backend="reference" if reference else "torch")
                 rel = Path(seq.name) / f"{frame.stem}.npy"
@@ -61,7 +56,5 @@ def preprocess_points_dataset(in_dir: str | Path, out_dir: str | Path, method: s
                                            "points": int(len(pts))})
                 if progress:
                     progress(1, points=len(pts))
-        counts = [f["points"] for f in manifest["frames"]]
-        manifest["points_per_frame"] = {"min": min(counts), "mean": float(np.mean(counts)), "max": max(counts)}
-        write_json(tmp / "manifest.json", manifest)
+        finish_manifest(tmp, manifest)
     return manifest

@@ -114,7 +114,7 @@ def _input_kind(x: np.ndarray, axes: RadarAxes, where: str) -> str:
 
 def _check_counts(method: str, config: Any, grid: TensorGrid) -> None:
     if method == "p3dp":
-        k, keep = config.candidate_count(grid), config.keep_count(grid)
+        keep = config.keep_count(grid)
         if keep < 1:
             raise InputError(f"p3dp: k_percent {config.k_percent} and keep {config.keep} of {grid.roi_count} ROI cells "
                              f"keep {keep} points; raise --k-percent or --keep")

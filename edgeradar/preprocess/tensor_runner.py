@@ -16,11 +16,12 @@ from typing import Any, Callable
 import numpy as np
 
 from .. import __version__
-from .._io import atomic_dir, write_json, write_npy
-from ..data.axes import RadarAxes, axes_for, kradar_axes, read_axes
+from .._io import atomic_dir, write_npy
+from ..data.axes import axes_for, read_axes
 from ..data.kradar import KRadarDataset, read_polar_cube, read_tesseract
-from ..errors import FormatError, InputError
+from ..errors import FormatError
 from ..geometry import PAPER_ROI
+from .output import check_output, finish_manifest
 from .tensor_common import DENSITY_COLUMN, POINT_COLUMNS
 from .tensor_methods import extract_points, method_config
 
@@ -68,9 +69,7 @@ def preprocess_tensor_dataset(in_dir: str | Path, out_dir: str | Path, method: s
                               progress: Callable[..., None] | None = None) -> dict:
     """Process every frame of a K-Radar-layout dataset; returns the manifest."""
     ds = KRadarDataset(in_dir)
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not force:
-        raise InputError(f"preprocess: {out_dir} exists; choose another --out or pass --force")
+    out_dir = check_output(out_dir, force)
     config = method_config(method, config)
     frames = ds.frames()
     manifest = {
@@ -91,7 +90,5 @@ def preprocess_tensor_dataset(in_dir: str | Path, out_dir: str | Path, method: s
                                        "weather": frame.sequence.weather, "file": str(rel), "points": int(len(pts))})
             if progress:
                 progress(1, points=len(pts))
-        counts = [f["points"] for f in manifest["frames"]]
-        manifest["points_per_frame"] = {"min": min(counts), "mean": float(np.mean(counts)), "max": max(counts)}
-        write_json(tmp / "manifest.json", manifest)
+        finish_manifest(tmp, manifest)
     return manifest

@@ -13,7 +13,6 @@ per-sequence weather and per-frame counts and power shares.
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Callable
 
@@ -66,6 +65,16 @@ def _check_counts(sequences: int, frames: int) -> None:
         raise InputError(f"simulate: --sequences must be >= 1, got {sequences}")
     if frames < 1:
         raise InputError(f"simulate: --frames must be >= 1, got {frames}")
+
+
+def _start_sequence(seq_dir: Path, s: int, seed: int, weather: str | None, scene: SceneModel, frames: int):
+    """Draw sequence ``s``'s scene and weather and write its ``description.txt``."""
+    wname = sequence_weather(weather, s)
+    srng = scene_rng(seed, s)
+    sc = SequenceScene(scene, frames, srng)
+    road = ROAD_TYPES[int(srng.integers(len(ROAD_TYPES)))]
+    write_description(seq_dir / "description.txt", Description(road, "day", wname))
+    return sc, wname, weather_model(wname)
 
 
 def axes_for_shape(shape: tuple[int, int, int, int]) -> RadarAxes:
@@ -122,13 +131,8 @@ def simulate_tensor_dataset(
         write_axes(tmp, axes)
         for s in range(sequences):
             name = str(s + 1)
-            wname = sequence_weather(weather, s)
-            wm = weather_model(wname)
-            srng = scene_rng(seed, s)
-            sc = SequenceScene(scene, frames, srng)
             seq_dir = tmp / name
-            road = ROAD_TYPES[int(srng.integers(len(ROAD_TYPES)))]
-            write_description(seq_dir / "description.txt", Description(road, "day", wname))
+            sc, wname, wm = _start_sequence(seq_dir, s, seed, weather, scene, frames)
             write_calib(seq_dir / "info_calib" / "calib_radar_lidar.txt", *SIM_CALIB)
             seq_info = {"name": name, "weather": wname, "ego_speed_mps": round(sc.ego_speed, 3), "frames": []}
             for f in range(frames):
@@ -182,13 +186,8 @@ def simulate_points_dataset(
     with atomic_dir(out, force=force) as tmp:
         for s in range(sequences):
             name = f"{s + 1:04d}"
-            wname = sequence_weather(weather, s)
-            wm = weather_model(wname)
-            srng = scene_rng(seed, s)
-            sc = SequenceScene(scene, frames, srng)
             seq_dir = tmp / name
-            road = ROAD_TYPES[int(srng.integers(len(ROAD_TYPES)))]
-            write_description(seq_dir / "description.txt", Description(road, "day", wname))
+            sc, wname, wm = _start_sequence(seq_dir, s, seed, weather, scene, frames)
             poses, times, counts = [], [], []
             for f in range(frames):
                 frame = sc.frame(f)

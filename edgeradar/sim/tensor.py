@@ -39,7 +39,7 @@ import numpy as np
 from ..data.axes import RadarAxes
 from .config import RadarModel, WeatherModel
 from .psf import AngleResponse, BinResponse
-from .scatterers import ScattererSet, object_scatterers, occlusion_gain
+from .scatterers import object_scatterers, occlusion_gain
 from .scene import SceneFrame
 
 RANGE_HALF_SUPPORT_BINS = 10  # Hann range response 10 bins out is ~ -67 dB: below the noise of any return

@@ -46,7 +46,8 @@ class Detections:
         return len(self.scores)
 
 
-def _sha256(path: Path) -> str:
+def file_sha256(path: str | Path) -> str:
+    """Hex sha256 of a file, read in 1 MiB chunks (the manifest's file hashes)."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
@@ -83,7 +84,7 @@ class Pipeline:
             path = self.bundle / name
             if not path.is_file():
                 raise BundleError(f"{path}: missing from the bundle")
-            if verify and _sha256(path) != info["sha256"]:
+            if verify and file_sha256(path) != info["sha256"]:
                 raise BundleError(f"{path}: sha256 does not match the manifest (file changed or corrupt)")
         opts = ort.SessionOptions()
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
