@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Generic, Iterator, TypeVar
+import dataclasses
+from typing import Any, Generic, Iterator, TypeVar
 
 from .errors import ConfigError
 
@@ -34,3 +35,18 @@ class Registry(Generic[T]):
 
     def __iter__(self) -> Iterator[str]:
         return iter(self._items)
+
+
+def method_config_of(registry: Registry, method: str, config: Any = None, params: dict | None = None) -> Any:
+    """The config object of a registered method (entries have ``config_type``).
+
+    ``config`` itself (checked to be of the method's type, with ``params`` applied), or
+    built from ``params`` with the method's defaults for the rest.
+    """
+    spec = registry.get(method)
+    params = params or {}
+    if config is not None:
+        if not isinstance(config, spec.config_type):
+            raise ConfigError(f"{method}: expected a {spec.config_type.__name__}, got {type(config).__name__}")
+        return dataclasses.replace(config, **params) if params else config
+    return spec.config_type.from_dict(params)

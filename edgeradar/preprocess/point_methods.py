@@ -19,7 +19,7 @@ from edgeradar_runtime.frames import DEFAULT_MAX_POINTS, Frame, check_frame, pac
 
 from ..errors import ConfigError, InputError
 from ..geometry import PAPER_ROI, Roi
-from ..registry import Registry
+from ..registry import Registry, method_config_of
 from .align import AlignConfig, NoneConfig, PointGraph, align_reference
 from .doppdrive import DoppDriveConfig, DoppDriveTorch, keep_within_tolerance, radial_shift
 from .mfkde import GridKDE, MFKDEConfig, kde_density
@@ -41,12 +41,8 @@ POINT_METHODS.register("mfkde", PointMethod("mfkde", MFKDEConfig, "align + kerne
 
 
 def point_config(method: str, config: Any = None, **params) -> Any:
-    spec = POINT_METHODS.get(method)
-    if config is not None:
-        if not isinstance(config, spec.config_type):
-            raise ConfigError(f"{method}: expected a {spec.config_type.__name__}, got {type(config).__name__}")
-        return dataclasses.replace(config, **params) if params else config
-    return spec.config_type.from_dict(params)
+    """The config object of ``method``: ``config`` itself, or built from ``params`` (defaults otherwise)."""
+    return method_config_of(POINT_METHODS, method, config, params)
 
 
 def check_frames(frames: list[Frame], where: str) -> list[Frame]:

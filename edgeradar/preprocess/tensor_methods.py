@@ -17,7 +17,7 @@ import torch
 from ..data.axes import RadarAxes
 from ..errors import ConfigError, InputError
 from ..geometry import PAPER_ROI, Roi
-from ..registry import Registry
+from ..registry import Registry, method_config_of
 from .cfar import CFARConfig, CFARModule, cfar_reference
 from .p3dp import P3DPConfig, P3DPModule, p3dp_density, p3dp_reference
 from .percentile import PercentileConfig, PercentileModule, percentile_reference
@@ -44,12 +44,7 @@ TENSOR_METHODS.register("cfar", TensorMethod("cfar", CFARConfig, cfar_reference,
 
 def method_config(method: str, config: Any = None, **params) -> Any:
     """The config object of ``method``: ``config`` itself, or built from ``params`` (defaults otherwise)."""
-    spec = TENSOR_METHODS.get(method)
-    if config is not None:
-        if not isinstance(config, spec.config_type):
-            raise ConfigError(f"{method}: expected a {spec.config_type.__name__}, got {type(config).__name__}")
-        return dataclasses.replace(config, **params) if params else config
-    return spec.config_type.from_dict(params)
+    return method_config_of(TENSOR_METHODS, method, config, params)
 
 
 def extract_points(x: np.ndarray, axes: RadarAxes, method: str = "p3dp", config: Any = None, *,
