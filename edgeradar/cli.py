@@ -21,7 +21,8 @@ from ._progress import progress_bar
 from .errors import EdgeRadarError
 
 app = typer.Typer(
-    help="edgeradar: 4D-radar preprocessing (P3DP, MF-KDE), detectors, ENS, ONNX export and runtime.",
+    help="edgeradar: 4D-radar preprocessing (P3DP, MF-KDE), a radar simulator, detectors, evaluation, ONNX export "
+         "and a standalone runtime.",
     no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
 )
 simulate_app = typer.Typer(help="Simulate K-Radar-layout 4D tensor datasets or ARS548-like point-cloud sequences.",
