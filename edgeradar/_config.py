@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping
 
 from .errors import ConfigError
 
@@ -199,14 +199,7 @@ class ValidatedConfig:
 
 def parse_triple(text: str, owner: str, name: str) -> tuple[int, int, int]:
     """Parse ``"2,2,2"`` into ``(2, 2, 2)`` for CLI flags like ``--guard``."""
-    parts = [p.strip() for p in str(text).split(",")]
-    try:
-        values = tuple(int(p) for p in parts)
-    except ValueError:
-        raise ConfigError(f"{owner}.{name}: expected three integers like 2,2,2, got {text!r}") from None
-    if len(values) != 3:
-        raise ConfigError(f"{owner}.{name}: expected three integers like 2,2,2, got {text!r}")
-    return values  # type: ignore[return-value]
+    return parse_ints(text, 3, owner, name)  # type: ignore[return-value]
 
 
 def parse_ints(text: str, count: int, owner: str, name: str) -> tuple[int, ...]:
@@ -216,10 +209,6 @@ def parse_ints(text: str, count: int, owner: str, name: str) -> tuple[int, ...]:
     except ValueError:
         values = ()
     if len(values) != count:
-        example = ",".join(["64", "256", "107", "37"][:count]) if count == 4 else ",".join(["1"] * count)
+        example = "64,256,107,37" if count == 4 else ",".join(["2"] * count)
         raise ConfigError(f"{owner}.{name}: expected {count} integers like {example}, got {text!r}")
     return values
-
-
-def as_sequence(x: Any) -> Sequence:
-    return x if isinstance(x, (list, tuple)) else [x]

@@ -80,12 +80,6 @@ def make_pose(x: float, y: float, z: float, yaw: float) -> np.ndarray:
     return pose
 
 
-def transform_points(transform: np.ndarray, xyz: np.ndarray) -> np.ndarray:
-    """Apply a 4x4 (or 3x4) rigid transform to ``(N, 3)`` points."""
-    xyz = np.asarray(xyz, dtype=np.float64)
-    return xyz @ transform[:3, :3].T + transform[:3, 3]
-
-
 def wrap_angle(angle: np.ndarray | float) -> np.ndarray:
     """Wrap angles to ``[-pi, pi)``."""
     return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi

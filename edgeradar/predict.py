@@ -90,7 +90,7 @@ def predict_dataset(predictor: Predictor, data_dir: str | Path,
         ds = KRadarDataset(data_dir)
         for frame in ds.frames():
             cube = frame.cube()
-            axes = ds.axes_for_shape((64,) + cube.shape[1:], frame.tesseract_path)
+            axes = ds.axes_for_shape(cube.shape, frame.tesseract_path)
             t0 = time.perf_counter()
             preds = predictor.detect(predictor.preprocess_tensor(cube, axes))
             yield (frame.sequence.name, frame.stem), preds, time.perf_counter() - t0

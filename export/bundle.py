@@ -102,9 +102,9 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
-        frames = parity_frames(ckpt, _axes(ckpt) if spec["kind"] == "tensor" else None, parity_seeds, max_points)
+        axes = _axes(ckpt) if spec["kind"] == "tensor" else None
+        frames = parity_frames(ckpt, axes, parity_seeds, max_points)
         if spec["kind"] == "tensor":
-            axes = _axes(ckpt)
             pre = tensor_module(axes, spec["method"], method_config(spec["method"], **spec["params"]),
                                 input_kind="tensor", with_density=spec["with_density"], roi=roi)
             example = (torch.as_tensor(frames[0]["tensor"]),)
@@ -141,7 +141,7 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
             "preprocess": {**spec, "graph": "preprocess.onnx", **_io(tmp / "preprocess.onnx"),
                            **({"max_points": max_points, "frames": point_config(spec["method"], **spec["params"]).frames,
                                "input_columns": ["x", "y", "z", "rcs", "v_r"]} if spec["kind"] == "points" else {}),
-                           **({"shape": list(_axes(ckpt).shape)} if spec["kind"] == "tensor" else {})},
+                           **({"shape": list(axes.shape)} if axes is not None else {})},
             "model": {"name": ckpt["model"]["name"], "graph": "model.onnx", **_io(tmp / "model.onnx"),
                       "features": ckpt["model"]["features"], "config": ckpt["model"]["config"],
                       "grid": ckpt["model"]["grid"], "bev_shape": ckpt["model"]["bev_shape"],

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..data.axes import kradar_axes
 from ..geometry import PAPER_ROI, rotation_z
-from ..preprocess.tensor_methods import extract_points
+from ..preprocess.tensor_methods import extract_points, method_config
 from ..sim import SceneModel, SequenceScene, TensorRenderer, weather_model
 from ..sim.dataset import frame_rng, scene_rng, sequence_weather
 from .common import machine_info
@@ -59,8 +59,7 @@ def bench_ablation(frames: int = 8, seed: int = 0, variants: dict | None = None,
                            if o.kind == "sedan" and PAPER_ROI.contains(o.box[:3])], dtype=int)
         ranges = np.hypot(boxes[:, 0], boxes[:, 1])
         for name, (method, params) in variants.items():
-            pts = extract_points(drae, axes, method, **({"config": None} | {}), backend="torch") if not params else \
-                extract_points(drae, axes, method, _config(method, params), backend="torch")
+            pts = extract_points(drae, axes, method, method_config(method, **params), backend="torch")
             dist = box_distance(pts[:, :3].astype(np.float64), boxes) if len(boxes) else np.full((len(pts), 0), np.inf)
             nearest = dist.min(axis=1) if dist.shape[1] else np.full(len(pts), np.inf)
             a = acc[name]
@@ -85,9 +84,3 @@ def bench_ablation(frames: int = 8, seed: int = 0, variants: dict | None = None,
             "sedans": len(a["hit"]), "far_sedans": len(a["far_hit"]),
         }
     return {"benchmark": "ablation", "frames": frames, "seed": seed, "machine": machine_info(), "results": results}
-
-
-def _config(method, params):
-    from ..preprocess.tensor_methods import method_config
-
-    return method_config(method, **params)

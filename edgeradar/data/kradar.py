@@ -305,7 +305,7 @@ class KRadarFrame:
             drae = self.tensor()
             return doppler_reduce(drae, self.sequence.dataset.axes_for_shape(drae.shape, self.tesseract_path).doppler_mps)
         cube = read_polar_cube(path)
-        self.sequence.dataset.axes_for_shape((64,) + cube.shape[1:], path).check_shape(cube.shape, str(path), "CRAE")
+        self.sequence.dataset.axes_for_shape(cube.shape, path).check_shape(cube.shape, str(path), "CRAE")
         return cube
 
 

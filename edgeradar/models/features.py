@@ -12,8 +12,6 @@ and standardised with the mean and standard deviation measured on the training s
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import torch
 
@@ -73,5 +71,3 @@ class FeatureEncoder(torch.nn.Module):
 def column(names: tuple[str, ...], name: str) -> int:
     return names.index(name) if name in names else -1
 
-
-LOG10 = math.log(10.0)

@@ -121,8 +121,7 @@ class CFARModule(torch.nn.Module):
         threshold = (self.boxes.channel(pc, 0) - self.boxes.channel(pc, 1)) * self.scale
         detect = (pc > threshold).reshape(-1) & self.roi_mask
         flat = torch.nonzero(detect).reshape(-1)
-        pw = power.reshape(-1)[flat]
-        cols = [self.geometry(flat), pw.unsqueeze(1), self.front.doppler_at(x, flat, pw).unsqueeze(1)]
+        cols = self.front.columns(x, power, flat, self.geometry)
         if self.density is not None:
             cols.append(self.density(pc * self.range_sq).reshape(-1)[flat].unsqueeze(1))
         return torch.cat(cols, dim=1), self.front.invalid(x, power)

@@ -122,8 +122,7 @@ class P3DPModule(torch.nn.Module):
         abs_dog = self.density.abs_dog(p_norm).reshape(-1)                           # -density
         _, kept = torch.topk(abs_dog[cand_flat], self.keep, sorted=False)           # lowest density
         flat = torch.sort(cand_flat[kept]).values
-        pw = power.reshape(-1)[flat]
-        cols = [self.geometry(flat), pw.unsqueeze(1), self.front.doppler_at(x, flat, pw).unsqueeze(1)]
+        cols = self.front.columns(x, power, flat, self.geometry)
         if self.with_density:
             cols.append((-abs_dog[flat] * self.density.unit_scale).unsqueeze(1))
         return torch.cat(cols, dim=1), self.front.invalid(x, power)

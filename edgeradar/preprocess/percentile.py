@@ -64,8 +64,7 @@ class PercentileModule(torch.nn.Module):
         p = power.reshape(-1)
         _, pick = torch.topk(p[self.roi_index], self.k, sorted=False)
         flat = torch.sort(self.roi_index[pick]).values
-        pw = p[flat]
-        cols = [self.geometry(flat), pw.unsqueeze(1), self.front.doppler_at(x, flat, pw).unsqueeze(1)]
+        cols = self.front.columns(x, power, flat, self.geometry)
         if self.density is not None:
             p_norm = power[:self.crop] * self.range_sq
             cols.append(self.density(p_norm).reshape(-1)[flat].unsqueeze(1))

@@ -112,14 +112,6 @@ def check_cube(cube: np.ndarray, where: str) -> None:
                          f"(min {float(cube[0].min()):.3g}); expected linear power >= 0")
 
 
-def check_percent(value: float, owner: str, name: str) -> None:
-    from .._config import Interval
-    from ..errors import ConfigError
-
-    if not Interval(0, 100, "right").contains(value):
-        raise ConfigError(f"{owner}.{name}: expected a number in (0, 100], got {value!r}")
-
-
 def points_from_indices(grid: TensorGrid, cube: np.ndarray, flat_index: np.ndarray,
                         density: np.ndarray | None = None) -> np.ndarray:
     """Assemble the (N, 5|6) output for the given flat cell indices (sorted here)."""
@@ -279,6 +271,11 @@ class TensorFront(torch.nn.Module):
         columns = torch.index_select(x.reshape(self.bins, -1), 1, flat)   # (D, n)
         weighted = torch.matmul(self.doppler_mps.unsqueeze(0), columns)[0]
         return weighted / torch.clamp(power_at * self.bins, min=1e-30)
+
+    def columns(self, x: torch.Tensor, power: torch.Tensor, flat: torch.Tensor, geometry: "CellGeometry") -> list:
+        """The output columns x, y, z, power, doppler of the cells ``flat`` (a list to extend)."""
+        pw = power.reshape(-1)[flat]
+        return [geometry(flat), pw.unsqueeze(1), self.doppler_at(x, flat, pw).unsqueeze(1)]
 
     def invalid(self, x: torch.Tensor, power: torch.Tensor) -> torch.Tensor:
         """1 if any Doppler-mean power (or, for a cube, Doppler) is NaN/Inf or negative, else 0.

@@ -81,7 +81,7 @@ def preprocess_tensor_dataset(in_dir: str | Path, out_dir: str | Path, method: s
     with atomic_dir(out_dir, force=force) as tmp:
         for frame in frames:
             cube = frame.cube()
-            axes = ds.axes_for_shape((64,) + cube.shape[1:], frame.tesseract_path)
+            axes = ds.axes_for_shape(cube.shape, frame.tesseract_path)
             pts = extract_points(cube, axes, method, config, with_density=with_density,
                                  backend="reference" if reference else "torch")
             rel = Path(frame.sequence.name) / f"tesseract_{frame.rdr_idx}.npy"

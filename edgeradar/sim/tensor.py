@@ -130,9 +130,9 @@ class TensorRenderer:
         parts: dict[str, float] = {}
         tensor = self._noise(weather, rng, parts)
         self._leakage(tensor, parts)
-        discrete, distributed = self._static_maps(frame, weather, rng, parts)
+        discrete, distributed, weather_map = self._static_maps(frame, weather, rng)
         speckle = rng.standard_exponential(size=(r, a, e), dtype=np.float32)  # per-cell, distributed clutter
-        self._add_static(tensor, frame, discrete, distributed, speckle, parts)
+        self._add_static(tensor, frame, discrete, distributed, weather_map, speckle, parts)
         self._add_objects(tensor, frame, weather, rng, parts)
         return tensor, RenderStats(parts)
 
@@ -160,12 +160,13 @@ class TensorRenderer:
         tensor[:, :n] += block
         parts["leakage"] = float(block.sum())
 
-    def _static_maps(self, frame: SceneFrame, weather: WeatherModel, rng: np.random.Generator, parts: dict):
+    def _static_maps(self, frame: SceneFrame, weather: WeatherModel, rng: np.random.Generator):
         """Mean power of the static world on the (R, A, E) grid, before the Doppler axis.
 
-        Returns ``(discrete, distributed)``: discrete scatterers (already
-        fluctuated) spread by the responses; and distributed clutter (road,
-        weather) whose per-cell speckle is applied in :meth:`_add_static`.
+        Returns ``(discrete, distributed, weather)``: discrete scatterers (already
+        fluctuated) spread by the responses; the road's distributed clutter; the
+        weather's volume clutter (or ``None``). Per-cell speckle of the last two is
+        applied in :meth:`_add_static`.
         """
         d, r, a, e = self.shape
         xyz, rcs = frame.static_xyz, frame.static_rcs_m2
@@ -202,16 +203,14 @@ class TensorRenderer:
         self._splat(distributed, rr_g.ravel(), np.broadcast_to(self.az_true[None, :], gx.shape).ravel(),
                     el_g.ravel(), road.ravel())
         distributed = self._spread(distributed)
-        parts["static clutter"] = 0.0  # filled in _add_static (needs the Doppler sums)
+        weather_map = None
         if weather.volume_clutter_db_at_10m is not None:
             rv = np.maximum(rg, 0.5)
             vol = (10 ** (weather.volume_clutter_db_at_10m / 10) * (rv / 10.0) ** -2 * self.if_gain(rv)
                    / self.if_gain(10.0) * 10 ** (-(2 * weather.attenuation_db_per_km * rv / 1000) / 10))
             egain = self.element_gain(self.az_true[:, None], self.el_true[None, :])
-            self._weather_map = (vol[:, None, None] * egain[None]).astype(np.float32)
-        else:
-            self._weather_map = None
-        return discrete, distributed
+            weather_map = (vol[:, None, None] * egain[None]).astype(np.float32)
+        return discrete, distributed, weather_map
 
     def _splat(self, grid: np.ndarray, rr, az, el, power) -> None:
         """Add ``power`` at fractional (range, azimuth, elevation) positions, trilinearly."""
@@ -235,14 +234,12 @@ class TensorRenderer:
         out = np.einsum("ij,raj->rai", self._el_matrix, out, optimize=True)
         return np.ascontiguousarray(out, dtype=np.float32)
 
-    def _add_static(self, tensor, frame: SceneFrame, discrete, distributed, speckle, parts) -> None:
+    def _add_static(self, tensor, frame: SceneFrame, discrete, distributed, weather_map, speckle, parts) -> None:
         d, r, a, e = self.shape
         v_static = -(self.cell_dirs @ frame.ego_velocity)  # (A, E): world at rest, seen from the ego
         didx = self.doppler_index(v_static)
         dop = self.doppler_resp(np.arange(d)[:, None, None] - didx[None]).astype(np.float32)  # (D, A, E)
-        speckle_mean = distributed
-        if self._weather_map is not None:
-            speckle_mean = distributed + self._weather_map
+        speckle_mean = distributed if weather_map is None else distributed + weather_map
         static = discrete + speckle_mean * speckle
         tmp = np.empty((r, a, e), dtype=np.float32)
         for k in range(d):
@@ -250,8 +247,8 @@ class TensorRenderer:
             tensor[k] += tmp
         dsum = dop.sum(axis=0)  # (A, E)
         parts["static clutter"] = float(((discrete + distributed * speckle).sum(axis=0) * dsum).sum())
-        if self._weather_map is not None:
-            parts["weather clutter"] = float(((self._weather_map * speckle).sum(axis=0) * dsum).sum())
+        if weather_map is not None:
+            parts["weather clutter"] = float(((weather_map * speckle).sum(axis=0) * dsum).sum())
         else:
             parts["weather clutter"] = 0.0
 

@@ -155,7 +155,7 @@ def _dataset_axes(data) -> dict:
     ds = KRadarDataset(data)
     frame = ds.frames()[0]
     cube = frame.cube()
-    axes = ds.axes_for_shape((64,) + cube.shape[1:], frame.tesseract_path)
+    axes = ds.axes_for_shape(cube.shape, frame.tesseract_path)
     return {"doppler_mps": axes.doppler_mps.tolist(), "range_m": axes.range_m.tolist(),
             "azimuth_deg": axes.azimuth_deg.tolist(), "elevation_deg": axes.elevation_deg.tolist()}
 

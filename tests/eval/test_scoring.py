@@ -64,7 +64,9 @@ def test_prediction_files_round_trip(tmp_path):
     p = Predictions(("Car",), np.array([[1.0, 2, 0, 4, 2, 1.5, 0.1]]), np.array([[1.0, -1]]), np.array([0.7]))
     write_predictions(tmp_path / "s" / "000001.txt", p)
     back = read_predictions(tmp_path / "s" / "000001.txt")
-    np.testing.assert_allclose(back.boxes, p.boxes) and np.testing.assert_allclose(back.scores, p.scores)
+    np.testing.assert_allclose(back.boxes, p.boxes)
+    np.testing.assert_allclose(back.scores, p.scores)
+    np.testing.assert_allclose(back.velocities, p.velocities)
     (tmp_path / "bad.txt").write_text("Car 1 2 3\n")
     with pytest.raises(FormatError, match="11 fields"):
         read_predictions(tmp_path / "bad.txt")

@@ -73,12 +73,12 @@ def test_stages_as_the_paper_states():
     cand_density = density[grid.roi_mask][cand]
     cut = np.sort(cand_density)[len(pts) - 1]
     assert (pts[:, 5] <= cut + 1e-9).all()
-    # power column is the Doppler-mean power before normalisation; rows sorted by cell index
-    flat = np.ravel_multi_index(np.nonzero(np.isin(cube[0], pts[:, 3])), cube[0].shape)
-    assert len(flat) >= len(pts)
-    ranges_sorted = np.argsort(r, kind="stable")
-    assert np.all(np.diff(np.searchsorted(grid.range_m, r - 1e-3)) >= 0)
-    del ranges_sorted
+    # power column is the cell's Doppler-mean power before normalisation; rows sorted by cell index
+    from scipy.spatial import cKDTree
+
+    _, flat = cKDTree(grid.xyz.reshape(-1, 3)).query(pts[:, :3].astype(np.float64))
+    assert np.all(np.diff(flat) > 0)
+    np.testing.assert_array_equal(pts[:, 3], cube[0].reshape(-1)[flat])
 
 
 def test_filters_see_true_neighbours_across_the_roi_border():

@@ -70,8 +70,8 @@ def test_strong_target_leaves_sidelobe_ridge_along_azimuth(quiet):
 
 def test_doppler_wraps_around_kradar_span(quiet):
     span = AXES.doppler_span_mps
-    # a scatterer receding at 3.0 m/s on boresight: beyond +1.87 m/s, so it aliases
-    frame = frame_with(static_xyz=[[25.0, 0.0, 0.0]], static_rcs=[0.0])
+    # a sedan receding at 3.0 m/s on boresight: beyond +1.87 m/s, so it aliases
+    assert 3.0 > AXES.doppler_mps[-1]
     obj = sedan(25.0, 0.0, v=(3.0, 0.0, 0.0))
     frame = frame_with([obj])
     drae, _ = quiet.render(frame, weather_model("normal"), np.random.default_rng(1))
@@ -80,7 +80,6 @@ def test_doppler_wraps_around_kradar_span(quiet):
     peak_bin = int(np.argmax(drae[:, r_bin - 2:r_bin + 3, a_bin - 3:a_bin + 4, e_bin - 3:e_bin + 4].sum(axis=(1, 2, 3))))
     expected = 3.0 - span  # -0.865 m/s
     assert abs(AXES.doppler_mps[peak_bin] - expected) <= 2 * AXES.doppler_step_mps
-    assert expected < AXES.doppler_mps[0] + span
 
 
 def test_static_world_doppler_follows_ego_motion(quiet):
