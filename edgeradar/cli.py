@@ -49,6 +49,41 @@ def _shape(text: str) -> tuple[int, int, int, int]:
     return parse_ints(text, 4, "simulate", "shape")  # type: ignore[return-value]
 
 
+def _resume_option():
+    return typer.Option(False, "--resume", help="Continue an existing --out of the same configuration: keep its "
+                        "frames whose input and output are unchanged, redo the others (an interrupted run is "
+                        "continued without it).")
+
+
+def _scale_note(manifest: dict) -> str:
+    done = manifest.get("resumed_frames", 0)
+    return f" ({manifest['engine']}, {manifest['workers']} workers" + (f"; {done} frames kept from an earlier run)"
+                                                                        if done else ")")
+
+
+def _workers_option():
+    return typer.Option(None, "--workers", help="Worker processes (default: one per core; 1 = this process only). "
+                        "With --ray: CPUs of the local Ray instance, or the tasks in flight on a cluster.")
+
+
+def _ray_option():
+    return typer.Option(False, "--ray", help="Run the same per-frame function as Ray tasks on a local Ray instance "
+                        "(pip install 'edgeradar\\[ray]').")
+
+
+def _ray_address_option():
+    return typer.Option(None, "--ray-address", help="Ray on an existing cluster (implies --ray): 'auto' or an "
+                        "address such as ray://head:10001.")
+
+
+def _scale(workers: Optional[int], ray: bool, ray_address: Optional[str]):
+    from .scale import ScaleOptions
+
+    options = ScaleOptions.from_cli(workers, ray, ray_address)
+    options.check_available()  # --ray without Ray installed: one line, before any work
+    return options
+
+
 @simulate_app.command("tensor")
 def simulate_tensor(
     out: Path = typer.Option(..., "--out", help="Dataset folder to create (K-Radar layout)."),
@@ -181,6 +216,10 @@ def preprocess_tensor(
     with_density: bool = typer.Option(False, "--with-density", help="Append P3DP's density as a sixth column."),
     reference: bool = typer.Option(False, "--reference", help="Run the numpy/scipy reference instead of the torch graph."),
     force: bool = typer.Option(False, "--force", help="Replace an existing output folder (once complete)."),
+    resume: bool = _resume_option(),
+    workers: Optional[int] = _workers_option(),
+    ray: bool = _ray_option(),
+    ray_address: Optional[str] = _ray_address_option(),
     as_json: bool = typer.Option(False, "--json", help="Print the manifest (or the file summary) as JSON."),
 ) -> None:
     """Extract points (x, y, z, power, doppler) from 4D radar tensors with P3DP, percentile or CA-CFAR.
@@ -191,7 +230,8 @@ def preprocess_tensor(
     """
     from .preprocess.tensor_runner import preprocess_tensor_dataset, preprocess_tensor_file
 
-    check_output(out, force, [source, axes])
+    check_output(out, force or source.is_dir(), [source, axes])  # a dataset's existing --out: see --resume
+    scale = _scale(workers, ray, ray_address)
     params = _tensor_params(method, k_percent, keep, sigma1, sigma2, domain, percent, guard, train, pfa)
     from .preprocess.tensor_methods import method_config
 
@@ -212,13 +252,14 @@ def preprocess_tensor(
 
     with progress_bar(f"{method}", count_frames(source), enabled=not as_json) as adv:
         manifest = preprocess_tensor_dataset(source, out, method, config, with_density=with_density,
-                                             reference=reference, force=force, progress=adv)
+                                             reference=reference, force=force, resume=resume, scale=scale,
+                                             progress=adv)
     if as_json:
         _print_json(manifest)
         return
     p = manifest["points_per_frame"]
     console.print(f"{len(manifest['frames'])} frames -> {out}; points per frame min {p['min']}, "
-                  f"mean {p['mean']:.0f}, max {p['max']}")
+                  f"mean {p['mean']:.0f}, max {p['max']}{_scale_note(manifest)}")
 
 
 @preprocess_app.command("points")
@@ -710,7 +751,8 @@ def demo(
 
 INTERRUPTED = 130  # 128 + SIGINT, what shells report for Ctrl-C
 INTERRUPTED_MESSAGE = ("interrupted: nothing half-written is left (unfinished outputs were discarded, earlier ones "
-                       "are as they were; train keeps its last complete epoch for --resume)")
+                       "are as they were; train keeps its last complete epoch for --resume, preprocess its finished "
+                       "frames for the same command to continue)")
 
 
 def _stderr_line(prefix: str, message) -> None:

@@ -10,16 +10,22 @@ Doppler-reduced cube when the dataset has one (16 MB instead of 260 MB), else fr
 
 from __future__ import annotations
 
+import dataclasses
+import os
+import secrets
+import time
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
-
 from .. import __version__
-from .._io import atomic_dir, check_output as check_output_rules, write_npy
+from .._io import check_output as check_output_rules, write_npy
 from ..data.axes import axes_for, read_axes
 from ..data.kradar import KRadarDataset, read_radar_file
 from ..geometry import PAPER_ROI
+from ..scale import ScaleOptions
+from ..scale.frames_run import FrameTask, run_frames
+from ..scale.memory import peak_rss_mb
+from ..scale.resume import file_sha256, source_stat
 from .output import check_output, finish_manifest
 from .tensor_common import DENSITY_COLUMN, POINT_COLUMNS
 from .tensor_input import TensorInput, frame_input, tensor_input
@@ -57,30 +63,84 @@ def preprocess_tensor_file(path: str | Path, out: str | Path, method: str, confi
             "columns": columns(with_density), "points": int(len(pts))}
 
 
+_DATASETS: dict[str, KRadarDataset] = {}  # per worker process: the dataset of the run it serves
+
+
+def _run_dataset(in_dir: str, run_id: str) -> KRadarDataset:
+    if run_id not in _DATASETS:
+        _DATASETS.clear()
+        _DATASETS[run_id] = KRadarDataset(in_dir)
+    return _DATASETS[run_id]
+
+
+def frame_source(frame) -> Path:
+    """The file :meth:`KRadarFrame.radar_data` reads: the cube when there is one, else the 4D tensor."""
+    return frame.cube_path or frame.tesseract_path
+
+
+def frame_file(frame) -> str:
+    return str(Path(frame.sequence.name) / f"tesseract_{frame.rdr_idx}.npy")
+
+
+@dataclasses.dataclass(frozen=True)
+class TensorFrameJob:
+    """One frame of a dataset run (picklable: it is what a worker process or Ray task receives).
+
+    Holds one frame's tensor at a time and returns its manifest entry, the time split
+    (read, graph, write) and the worker's peak resident memory; never the tensor.
+    """
+
+    in_dir: str
+    method: str
+    config: Any
+    with_density: bool
+    backend: str
+    run_id: str
+    folder: str = ""
+
+    def __call__(self, index: int) -> dict:
+        ds = _run_dataset(self.in_dir, self.run_id)
+        frame = ds.frames()[index]
+        t0 = time.perf_counter()
+        inp = frame_input(ds, frame)
+        t1 = time.perf_counter()
+        pts = extract_points(inp, inp.axes, self.method, self.config, with_density=self.with_density,
+                             backend=self.backend)
+        t2 = time.perf_counter()
+        rel = frame_file(frame)
+        write_npy(Path(self.folder) / rel, pts)
+        entry = {"sequence": frame.sequence.name, "label": frame.label_path.name, "weather": frame.sequence.weather,
+                 "file": rel, "points": int(len(pts)), "sha256": file_sha256(Path(self.folder) / rel),
+                 "source_stat": source_stat(frame_source(frame))}
+        del inp, pts  # one tensor at a time: nothing of this frame outlives the call
+        return {"entry": entry, "timing": {"read_s": t1 - t0, "graph_s": t2 - t1,
+                                           "write_s": time.perf_counter() - t2},
+                "peak_rss_mb": peak_rss_mb(), "pid": os.getpid()}
+
+
 def preprocess_tensor_dataset(in_dir: str | Path, out_dir: str | Path, method: str, config: Any = None, *,
                               with_density: bool = False, reference: bool = False, force: bool = False,
-                              progress: Callable[..., None] | None = None) -> dict:
-    """Process every frame of a K-Radar-layout dataset; returns the manifest."""
+                              resume: bool = False, scale: ScaleOptions | None = None,
+                              progress: Callable[..., None] | None = None, frame_stats: list | None = None) -> dict:
+    """Process every frame of a K-Radar-layout dataset; returns the manifest.
+
+    ``scale``: where frames run (default: this process; :class:`~edgeradar.scale.ScaleOptions`).
+    The output is resumable (:mod:`edgeradar.scale.resume`): a rerun continues an interrupted
+    or partly failed run of the same configuration; ``resume`` keeps the matching frames of a
+    complete ``out_dir``. Frames that fail for their own reason are named at the end
+    (:class:`~edgeradar.scale.ItemsFailedError`) with the others written.
+    """
     ds = KRadarDataset(in_dir)
-    out_dir = check_output(out_dir, force, in_dir)
+    out_dir = check_output(out_dir, True, in_dir)  # an existing out_dir is decided by run_frames (--resume)
     config = method_config(method, config)
     frames = ds.frames()
-    manifest = {
+    backend = "reference" if reference else "torch"
+    header = {
         "format": MANIFEST_FORMAT, "kind": "tensor", "edgeradar_version": __version__, "input": str(Path(in_dir)),
         "method": method, "params": config.to_dict(), "with_density": with_density,
-        "backend": "reference" if reference else "torch", "roi": PAPER_ROI.to_dict(),
-        "columns": columns(with_density), "frames": [],
+        "backend": backend, "roi": PAPER_ROI.to_dict(), "columns": columns(with_density),
     }
-    with atomic_dir(out_dir, force=force) as tmp:
-        for frame in frames:
-            inp = frame_input(ds, frame)
-            pts = extract_points(inp, inp.axes, method, config, with_density=with_density,
-                                 backend="reference" if reference else "torch")
-            rel = Path(frame.sequence.name) / f"tesseract_{frame.rdr_idx}.npy"
-            write_npy(tmp / rel, pts)
-            manifest["frames"].append({"sequence": frame.sequence.name, "label": frame.label_path.name,
-                                       "weather": frame.sequence.weather, "file": str(rel), "points": int(len(pts))})
-            if progress:
-                progress(1, points=len(pts))
-        finish_manifest(tmp, manifest)
-    return manifest
+    tasks = [FrameTask(frame_file(f), frame_source(f)) for f in frames]
+    job = TensorFrameJob(str(Path(in_dir).resolve()), method, config, with_density, backend, secrets.token_hex(8))
+    return run_frames(out_dir, header, tasks, job, scale=scale, force=force, resume=resume, finish=finish_manifest,
+                      progress=progress, frame_stats=frame_stats)

@@ -1,0 +1,46 @@
+"""Items that failed for their own reason (a corrupt file), kept apart from the results and named at the end."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Sequence
+
+from ..errors import EdgeRadarError
+
+
+@dataclasses.dataclass(frozen=True)
+class ItemFailed:
+    """Stands in a result list where item ``index`` (called ``name``) failed; ``reason`` is one line."""
+
+    index: int
+    name: str
+    reason: str
+
+
+def reason_of(exc: BaseException) -> str:
+    """One line: edgeradar's own errors are already one line; others get their type in front."""
+    text = " ".join(str(exc).split())
+    return text if isinstance(exc, EdgeRadarError) else f"{type(exc).__name__}: {text}"
+
+
+class ItemsFailedError(EdgeRadarError):
+    """Some items failed; the others were done. ``failures`` lists them in input order."""
+
+    def __init__(self, failures: Sequence[ItemFailed], total: int, what: str = "items", done_note: str = ""):
+        self.failures = list(failures)
+        shown = "; ".join(f"{f.name}: {f.reason}" for f in self.failures[:5])
+        more = f"; and {len(self.failures) - 5} more" if len(self.failures) > 5 else ""
+        note = f" ({done_note})" if done_note else ""
+        super().__init__(f"{len(self.failures)} of {total} {what} failed{note}: {shown}{more}")
+
+
+def split_failures(results: Sequence) -> list[ItemFailed]:
+    return [r for r in results if isinstance(r, ItemFailed)]
+
+
+def raise_failures(results: Sequence, what: str = "items", done_note: str = "") -> list:
+    """``results`` unchanged when none failed; else :class:`ItemsFailedError` naming every failed item."""
+    failed = split_failures(results)
+    if failed:
+        raise ItemsFailedError(failed, len(results), what, done_note)
+    return list(results)

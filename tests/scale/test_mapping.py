@@ -1,0 +1,60 @@
+import functools
+
+import pytest
+
+from edgeradar.scale import ItemFailed, ItemsFailedError, map_ordered, raise_failures
+
+from . import items
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_results_come_back_in_input_order(workers):
+    info = {}
+    assert map_ordered(items.square, range(9), workers=workers, info=info) == [x * x for x in range(9)]
+    assert info["engine"] == ("inline" if workers == 1 else "local") and info["workers"] == workers
+
+
+def test_two_workers_are_two_other_processes():
+    import os
+
+    pids = {pid for _, pid in map_ordered(items.pid_of, range(6), workers=2)}
+    assert os.getpid() not in pids and 1 <= len(pids) <= 2
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_an_item_that_fails_is_named_and_the_others_are_done(workers):
+    results = map_ordered(items.fail_on_three, range(6), workers=workers, name=lambda x: f"frame-{x}")
+    assert [r for i, r in enumerate(results) if i != 3] == [0, 1, 4, 16, 25]
+    failed = results[3]
+    assert isinstance(failed, ItemFailed) and failed.name == "frame-3"
+    assert failed.reason == "ValueError: item 3 is corrupt"
+    with pytest.raises(ItemsFailedError, match=r"1 of 6 frames failed: frame-3: ValueError: item 3 is corrupt"):
+        raise_failures(results, "frames")
+
+
+def test_a_killed_worker_costs_its_item_which_is_retried(tmp_path):
+    info = {}
+    results = map_ordered(items.die_once, [(x, str(tmp_path)) for x in range(5)], workers=2, info=info)
+    assert results == [0, 10, 20, 30, 40]
+    assert (tmp_path / "died-2").exists()  # the worker did die
+    assert info["processes_started"] == 3  # the dead one was replaced
+
+
+def test_an_item_whose_worker_always_dies_is_reported_after_the_retries(tmp_path):
+    results = map_ordered(items.always_die, [(x, str(tmp_path)) for x in range(3)], workers=2, retries=1,
+                          name=lambda a: f"item-{a[0]}")
+    assert results[0] == 0 and results[2] == 2
+    assert isinstance(results[1], ItemFailed) and results[1].name == "item-1"
+    assert "worker process died 2 times" in results[1].reason
+
+
+def test_progress_counts_every_item_with_a_rate():
+    calls = []
+    map_ordered(items.square, range(4), workers=2, progress=lambda n=1, **f: calls.append((n, f)))
+    assert [n for n, _ in calls] == [1, 1, 1, 1]
+    assert all(f["per_s"] > 0 for _, f in calls) and calls[-1][1]["left_s"] == 0
+
+
+def test_a_partial_of_a_top_level_function_runs_in_workers():
+    fn = functools.partial(pow, 2)
+    assert map_ordered(fn, range(5), workers=2) == [1, 2, 4, 8, 16]
