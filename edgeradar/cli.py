@@ -277,6 +277,10 @@ def preprocess_points(
     reference: bool = typer.Option(False, "--reference", help="Run the numpy/scipy (cKDTree) reference instead "
                                    "of the torch graph."),
     force: bool = typer.Option(False, "--force", help="Replace an existing output folder (once complete)."),
+    resume: bool = _resume_option(),
+    workers: Optional[int] = _workers_option(),
+    ray: bool = _ray_option(),
+    ray_address: Optional[str] = _ray_address_option(),
     as_json: bool = typer.Option(False, "--json", help="Print the manifest as JSON."),
 ) -> None:
     """Align multi-frame radar point clouds into the current frame, optionally with DoppDrive or MF-KDE.
@@ -296,16 +300,17 @@ def preprocess_points(
     _refuse_foreign_flags(POINT_METHODS, method, {flag: field for flag, (field, _) in given.items()})
     params.update(dict(given.values()))
     config = point_config(method, **params)
-    check_output(out, force, [in_dir])
+    check_output(out, True, [in_dir])  # an existing --out: see --resume
+    scale = _scale(workers, ray, ray_address)
     with progress_bar(method, count_frames(in_dir), enabled=not as_json) as adv:
         manifest = preprocess_points_dataset(in_dir, out, method, config, reference=reference, force=force,
-                                             progress=adv)
+                                             resume=resume, scale=scale, progress=adv)
     if as_json:
         _print_json(manifest)
         return
     p = manifest["points_per_frame"]
     console.print(f"{len(manifest['frames'])} frames -> {out}; points per frame min {p['min']}, "
-                  f"mean {p['mean']:.0f}, max {p['max']}")
+                  f"mean {p['mean']:.0f}, max {p['max']}{_scale_note(manifest)}")
 
 
 @bench_app.command("speed")
@@ -444,6 +449,36 @@ def bench_sim_cmd(
     console.print(table)
 
 
+@bench_app.command("scale")
+def bench_scale_cmd(
+    sequences: int = typer.Option(2, "--sequences", help="Simulated sequences (in a temporary folder)."),
+    frames: int = typer.Option(4, "--frames", help="Frames per sequence: full-size, 260 MB .mat each."),
+    seed: int = typer.Option(0, "--seed", help="Simulation seed."),
+    ray: bool = typer.Option(True, "--ray/--no-ray", help="Also run on a local Ray instance of 2 CPUs."),
+    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON (default: a table)."),
+) -> None:
+    """P3DP frames per second with 1 and 2 local workers and Ray: scaling efficiency, Ray's start, per-frame split."""
+    from .bench.scale import bench_scale
+
+    result = bench_scale(sequences=sequences, frames=frames, seed=seed, ray=ray)
+    if as_json:
+        _print_json(result)
+        return
+    table = Table(title=f"P3DP on {result['frames']} full-size frames (load average {result['load_average_1m']})")
+    for col in ("run", "workers", "frames/s", "efficiency", "read s", "graph s", "write s", "peak RSS/worker MB"):
+        table.add_column(col, justify="right")
+    for name, r in result["runs"].items():
+        eff = result["scaling_efficiency"].get(name)
+        table.add_row(name, str(r["workers"]), f"{r['frames_per_s']:.3f}", "" if eff is None else f"{eff:.2f}",
+                      *(f"{r['split_median_s'][k]:.2f}" for k in ("read_s", "graph_s", "write_s")),
+                      ", ".join(f"{m:.0f}" for m in r["peak_rss_mb_per_worker"]))
+    console.print(table)
+    if result["ray_start_s"] is not None:
+        console.print(f"Ray start: {result['ray_start_s']:.2f} s")
+    elif result["ray_unavailable"]:
+        console.print(f"Ray not measured: {result['ray_unavailable']}", highlight=False)
+
+
 def _print_scores(result: dict, title: str) -> None:
     table = Table(title=title)
     for col in ("subset", "frames", "GT", "BEV AP@0.3", "3D AP@0.3", "NDS", "mATE", "mAVE"):
@@ -542,6 +577,9 @@ def eval_cmd(
     force: bool = typer.Option(False, "--force", help="Replace an existing --save-predictions folder (once "
                                "complete)."),
     calib_default: bool = _calib_default_option(),
+    workers: Optional[int] = _workers_option(),
+    ray: bool = _ray_option(),
+    ray_address: Optional[str] = _ray_address_option(),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Run the model's preprocessing and the model on every frame: BEV AP, 3D AP (IoU 0.3), NDS, FPS, per weather.
@@ -553,10 +591,11 @@ def eval_cmd(
     from .predict import count_frames
 
     check_predictions_output(save_predictions, force, checkpoint, data)
+    scale = _scale(workers, ray, ray_address)
     evaluate_fn = evaluate_bundle if checkpoint.is_dir() else evaluate_checkpoint
     with progress_bar("evaluate", count_frames(data), enabled=not as_json) as adv:
         result = evaluate_fn(checkpoint, data, save_predictions, progress=adv, calib_default=calib_default,
-                             force=force)
+                             force=force, scale=scale)
     if as_json:
         _print_json(result)
     else:

@@ -69,35 +69,51 @@ class Predictor:
         return Predictions((self.cls,) * len(d["scores"]), d["boxes"], d["velocities"], d["scores"])
 
 
+def predict_tensor_frame(predictor: Predictor, ds: KRadarDataset, frame) -> tuple[tuple[str, str], Predictions, float]:
+    """One K-Radar frame: ((sequence, frame), predictions, seconds of preprocessing + model + NMS)."""
+    inp = frame_input(ds, frame)
+    t0 = time.perf_counter()
+    preds = predictor.detect(predictor.preprocess_tensor(inp, inp.axes))
+    return (frame.sequence.name, frame.stem), preds, time.perf_counter() - t0
+
+
+def predict_point_sequence(predictor: Predictor, seq) -> Iterator[tuple[tuple[str, str], Predictions, float]]:
+    """Every frame of one point sequence, in order (the model sees each frame's own history)."""
+    n = predictor.pre_config.frames
+    history: list[Frame] = []
+    poses, times = seq.poses, seq.timestamps
+    for i, frame in enumerate(seq.frames):
+        history = [Frame(frame.points(), poses[i], float(times[i]))] + history[:n - 1]
+        t0 = time.perf_counter()
+        preds = predictor.detect(predictor.preprocess_frames(history))
+        yield (seq.name, frame.stem), preds, time.perf_counter() - t0
+
+
+def check_model_data(kind: str, method: str, data_dir: str | Path, what: str = "model") -> None:
+    """A tensor model needs a K-Radar-layout dataset, a point model a point dataset (FormatError otherwise)."""
+    data_dir = Path(data_dir)
+    if kind == "tensor" and not is_kradar_dataset(data_dir):
+        raise FormatError(f"{data_dir}: the {what} reads {method} points of K-Radar tensors; "
+                          f"this is not a K-Radar-layout dataset")
+    if kind != "tensor" and is_kradar_dataset(data_dir):
+        raise FormatError(f"{data_dir}: the {what} reads {method} point clouds; this is a K-Radar tensor dataset")
+
+
 def predict_dataset(predictor: Predictor, data_dir: str | Path,
                     progress: Callable[..., None] | None = None) -> Iterator[tuple[tuple[str, str], Predictions, float]]:
     """Yield ((sequence, frame), predictions, seconds of preprocessing + model + NMS) per frame."""
-    data_dir = Path(data_dir)
     kind = predictor.spec["kind"]
+    check_model_data(kind, predictor.spec["method"], data_dir)
     if kind == "tensor":
-        if not is_kradar_dataset(data_dir):
-            raise FormatError(f"{data_dir}: the model reads {predictor.spec['method']} points of K-Radar tensors; "
-                              f"this is not a K-Radar-layout dataset")
         ds = KRadarDataset(data_dir)
         for frame in ds.frames():
-            inp = frame_input(ds, frame)
-            t0 = time.perf_counter()
-            preds = predictor.detect(predictor.preprocess_tensor(inp, inp.axes))
-            yield (frame.sequence.name, frame.stem), preds, time.perf_counter() - t0
+            yield predict_tensor_frame(predictor, ds, frame)
             if progress:
                 progress(1)
         return
-    if is_kradar_dataset(data_dir):
-        raise FormatError(f"{data_dir}: the model reads {predictor.spec['method']} point clouds; this is a K-Radar tensor dataset")
-    n = predictor.pre_config.frames
     for seq in open_point_sequences(data_dir):
-        history: list[Frame] = []
-        poses, times = seq.poses, seq.timestamps
-        for i, frame in enumerate(seq.frames):
-            history = [Frame(frame.points(), poses[i], float(times[i]))] + history[:n - 1]
-            t0 = time.perf_counter()
-            preds = predictor.detect(predictor.preprocess_frames(history))
-            yield (seq.name, frame.stem), preds, time.perf_counter() - t0
+        for result in predict_point_sequence(predictor, seq):
+            yield result
             if progress:
                 progress(1)
 

@@ -11,7 +11,6 @@ Doppler-reduced cube when the dataset has one (16 MB instead of 260 MB), else fr
 from __future__ import annotations
 
 import dataclasses
-import os
 import secrets
 import time
 from pathlib import Path
@@ -23,9 +22,9 @@ from ..data.axes import axes_for, read_axes
 from ..data.kradar import KRadarDataset, read_radar_file
 from ..geometry import PAPER_ROI
 from ..scale import ScaleOptions
-from ..scale.frames_run import FrameTask, run_frames
-from ..scale.memory import peak_rss_mb
-from ..scale.resume import file_sha256, source_stat
+from ..scale.frames_run import FrameTask, frame_result, run_frames
+from ..scale.resume import file_sha256, sources_stat
+from ..scale.worker_cache import per_run
 from .output import check_output, finish_manifest
 from .tensor_common import DENSITY_COLUMN, POINT_COLUMNS
 from .tensor_input import TensorInput, frame_input, tensor_input
@@ -63,16 +62,6 @@ def preprocess_tensor_file(path: str | Path, out: str | Path, method: str, confi
             "columns": columns(with_density), "points": int(len(pts))}
 
 
-_DATASETS: dict[str, KRadarDataset] = {}  # per worker process: the dataset of the run it serves
-
-
-def _run_dataset(in_dir: str, run_id: str) -> KRadarDataset:
-    if run_id not in _DATASETS:
-        _DATASETS.clear()
-        _DATASETS[run_id] = KRadarDataset(in_dir)
-    return _DATASETS[run_id]
-
-
 def frame_source(frame) -> Path:
     """The file :meth:`KRadarFrame.radar_data` reads: the cube when there is one, else the 4D tensor."""
     return frame.cube_path or frame.tesseract_path
@@ -99,9 +88,9 @@ class TensorFrameJob:
     folder: str = ""
 
     def __call__(self, index: int) -> dict:
-        ds = _run_dataset(self.in_dir, self.run_id)
+        ds = per_run(self.run_id, lambda: KRadarDataset(self.in_dir))
         frame = ds.frames()[index]
-        t0 = time.perf_counter()
+        cpu0, t0 = time.process_time(), time.perf_counter()
         inp = frame_input(ds, frame)
         t1 = time.perf_counter()
         pts = extract_points(inp, inp.axes, self.method, self.config, with_density=self.with_density,
@@ -111,11 +100,9 @@ class TensorFrameJob:
         write_npy(Path(self.folder) / rel, pts)
         entry = {"sequence": frame.sequence.name, "label": frame.label_path.name, "weather": frame.sequence.weather,
                  "file": rel, "points": int(len(pts)), "sha256": file_sha256(Path(self.folder) / rel),
-                 "source_stat": source_stat(frame_source(frame))}
+                 "source_stat": sources_stat([frame_source(frame)])}
         del inp, pts  # one tensor at a time: nothing of this frame outlives the call
-        return {"entry": entry, "timing": {"read_s": t1 - t0, "graph_s": t2 - t1,
-                                           "write_s": time.perf_counter() - t2},
-                "peak_rss_mb": peak_rss_mb(), "pid": os.getpid()}
+        return frame_result(entry, t0, t1, t2, cpu0)
 
 
 def preprocess_tensor_dataset(in_dir: str | Path, out_dir: str | Path, method: str, config: Any = None, *,
@@ -140,7 +127,7 @@ def preprocess_tensor_dataset(in_dir: str | Path, out_dir: str | Path, method: s
         "method": method, "params": config.to_dict(), "with_density": with_density,
         "backend": backend, "roi": PAPER_ROI.to_dict(), "columns": columns(with_density),
     }
-    tasks = [FrameTask(frame_file(f), frame_source(f)) for f in frames]
+    tasks = [FrameTask(frame_file(f), (frame_source(f),)) for f in frames]
     job = TensorFrameJob(str(Path(in_dir).resolve()), method, config, with_density, backend, secrets.token_hex(8))
     return run_frames(out_dir, header, tasks, job, scale=scale, force=force, resume=resume, finish=finish_manifest,
                       progress=progress, frame_stats=frame_stats)

@@ -10,21 +10,32 @@ into the manifest, so a frame's bytes and its entry do not depend on the engine.
 from __future__ import annotations
 
 import dataclasses
+import os
+import time
 from pathlib import Path
 from typing import Callable, Sequence
 
 from .failures import ItemFailed, raise_failures
 from .mapping import map_ordered
+from .memory import peak_rss_mb
 from .options import INLINE, ScaleOptions
-from .resume import HASH_KEY, ResumableDir, config_hash, source_stat
+from .resume import HASH_KEY, ResumableDir, config_hash, sources_stat
+
+
+def frame_result(entry: dict, started: float, read: float, computed: float, cpu_started: float) -> dict:
+    """What a frame job returns: the entry, the wall-time split (``perf_counter`` marks), the CPU seconds the
+    frame took (``process_time``: on a shared machine, the core-seconds a frame costs), this worker's peak memory."""
+    return {"entry": entry, "timing": {"read_s": read - started, "graph_s": computed - read,
+                                       "write_s": time.perf_counter() - computed},
+            "cpu_s": time.process_time() - cpu_started, "peak_rss_mb": peak_rss_mb(), "pid": os.getpid()}
 
 
 @dataclasses.dataclass(frozen=True)
 class FrameTask:
-    """What the driver knows of a frame before running it: its output file and the file it reads."""
+    """What the driver knows of a frame before running it: its output file and the files it reads (its own first)."""
 
     file: str
-    source: Path
+    sources: tuple[Path, ...]
 
 
 def run_frames(out_dir: Path, header: dict, tasks: Sequence[FrameTask], job: Callable[[int], dict], *,
@@ -39,7 +50,7 @@ def run_frames(out_dir: Path, header: dict, tasks: Sequence[FrameTask], job: Cal
     scale = scale or ScaleOptions(workers=1)
     chash = config_hash({**header, "input": str(Path(header["input"]).resolve())})  # wherever it is run from
     run = ResumableDir(out_dir, chash, force=force, resume=resume).open()
-    todo = [i for i, t in enumerate(tasks) if run.finished(t.file, source_stat(t.source)) is None]
+    todo = [i for i, t in enumerate(tasks) if run.finished(t.file, sources_stat(t.sources)) is None]
     if progress is not None and len(tasks) > len(todo):
         progress(len(tasks) - len(todo))  # frames a previous run finished
     job = dataclasses.replace(job, folder=str(run.folder))
@@ -48,11 +59,10 @@ def run_frames(out_dir: Path, header: dict, tasks: Sequence[FrameTask], job: Cal
         if not isinstance(value, ItemFailed):
             run.record(value["entry"])
             if frame_stats is not None:
-                frame_stats.append({"timing": value["timing"], "peak_rss_mb": value["peak_rss_mb"],
-                                    "pid": value["pid"]})
+                frame_stats.append({k: value[k] for k in ("timing", "cpu_s", "peak_rss_mb", "pid")})
 
     info: dict = {}
-    results = map_ordered(job, todo, progress=progress, name=lambda i: str(tasks[i].source), on_result=on_result,
+    results = map_ordered(job, todo, progress=progress, name=lambda i: str(tasks[i].sources[0]), on_result=on_result,
                           info=info, **scale.map_kwargs())
     raise_failures(results, "frames", f"the other frames are written in {run.folder}; rerun the same command to "
                                       f"redo only the failed ones")

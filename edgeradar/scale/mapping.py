@@ -30,7 +30,7 @@ def _inline(fn: Callable, items: Sequence, names: Sequence[str], on_done: Callab
 def map_ordered(fn: Callable, items: Sequence, *, workers: int | None = None, ray_address: str | None = None,
                 progress: Callable[..., None] | None = None, retries: int = DEFAULT_RETRIES,
                 name: Callable[[Any], str] = str, on_result: Callable[[int, Any], None] | None = None,
-                info: dict | None = None) -> list:
+                info: dict | None = None, one_worker_pool: bool = False) -> list:
     """``[fn(item) for item in items]``, spread over workers; a failed item is an :class:`ItemFailed` in its place.
 
     ``workers``: 1 runs in this process; None = one per core. ``ray_address``: None (no Ray),
@@ -39,9 +39,10 @@ def map_ordered(fn: Callable, items: Sequence, *, workers: int | None = None, ra
     ``progress(1, per_s=.., left_s=..)`` after each item; ``on_result(index, value)`` in the driver as
     each item finishes (in completion order), e.g. to journal it. ``name(item)`` names a failed item.
     ``info``, when given, receives ``engine``, ``workers``, ``processes_started`` and for Ray ``start_s``.
+    ``one_worker_pool``: with ``workers=1``, one worker process rather than this process (``bench scale``).
     """
     items = list(items)
-    options = ScaleOptions(workers, ray_address)
+    options = ScaleOptions(workers, ray_address, one_worker_pool)
     names = [name(it) for it in items]
     results: list = [None] * len(items)
     rate = Throughput(len(items))

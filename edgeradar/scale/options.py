@@ -29,6 +29,7 @@ class ScaleOptions:
 
     workers: int | None = None
     ray_address: str | None = None
+    one_worker_pool: bool = False  # bench scale: one worker process instead of this process, to compare pools
 
     def __post_init__(self):
         if self.workers is not None and (isinstance(self.workers, bool) or not isinstance(self.workers, int)
@@ -46,7 +47,7 @@ class ScaleOptions:
     def engine(self) -> str:
         if self.ray_address is not None:
             return RAY
-        return INLINE if self.resolved_workers() == 1 else LOCAL_POOL
+        return INLINE if self.resolved_workers() == 1 and not self.one_worker_pool else LOCAL_POOL
 
     def resolved_workers(self) -> int:
         """Workers of a local run; a Ray cluster's count is known only once connected (see ``record``)."""
@@ -67,4 +68,4 @@ class ScaleOptions:
             import_ray()
 
     def map_kwargs(self) -> dict:
-        return {"workers": self.workers, "ray_address": self.ray_address}
+        return {"workers": self.workers, "ray_address": self.ray_address, "one_worker_pool": self.one_worker_pool}

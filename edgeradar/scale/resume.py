@@ -42,6 +42,11 @@ def source_stat(path: str | os.PathLike) -> list[int]:
     return [int(st.st_size), int(st.st_mtime_ns)]
 
 
+def sources_stat(paths) -> list[list[int]]:
+    """Size and modification time (ns) of every file a frame reads: what tells a rerun that its input changed."""
+    return [source_stat(p) for p in paths]
+
+
 def file_sha256(path: str | os.PathLike) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:

@@ -119,3 +119,15 @@ def test_the_command_takes_workers_and_records_them(small_tensor_dataset, tmp_pa
     assert (manifest["engine"], manifest["workers"], len(manifest["frames"])) == ("local", 2, 4)
     res = CliRunner().invoke(app, ["preprocess", "tensor", str(small_tensor_dataset), "--out", str(out)])
     assert res.exit_code != 0 and "pass --resume to keep its frames" in str(res.exception)
+
+
+def test_preprocess_points_over_two_workers_writes_the_one_process_bytes(point_dataset, tmp_path):
+    from edgeradar.preprocess.points_runner import preprocess_points_dataset
+
+    one = preprocess_points_dataset(point_dataset, tmp_path / "one", "mfkde")
+    two = preprocess_points_dataset(point_dataset, tmp_path / "two", "mfkde", scale=ScaleOptions(workers=2))
+    assert len(_frame_bytes(tmp_path / "one")) == 16
+    assert _frame_bytes(tmp_path / "one") == _frame_bytes(tmp_path / "two") and one["frames"] == two["frames"]
+    assert [f["frames_aligned"] for f in two["frames"][:6]] == [1, 2, 3, 4, 5, 5]
+    again = preprocess_points_dataset(point_dataset, tmp_path / "two", "mfkde", resume=True)
+    assert again["resumed_frames"] == 16

@@ -1,0 +1,18 @@
+import json
+
+import pytest
+
+from edgeradar.bench.scale import SPLIT_KEYS, bench_scale
+
+
+@pytest.mark.slow
+def test_bench_scale_measures_each_engine_on_the_same_frames():
+    result = bench_scale(sequences=1, frames=2, shape=(16, 64, 27, 9), ray=False)
+    json.loads(json.dumps(result), parse_constant=lambda c: pytest.fail(f"non-strict JSON {c}"))
+    assert set(result["runs"]) == {"local_1", "local_2", "one_process"} and result["frames"] == 2
+    for run in result["runs"].values():
+        assert run["frames"] == 2 and run["frames_per_s"] > 0 and set(run["split_median_s"]) == set(SPLIT_KEYS)
+        assert len(run["peak_rss_mb_per_worker"]) == run["processes"] and run["frame_cpu_median_s"] > 0
+    assert result["runs"]["local_2"]["processes"] == 2 and result["runs"]["local_2"]["workers"] == 2
+    assert result["scaling_efficiency"]["local_2"] > 0 and result["ray_start_s"] is None
+    assert result["cold_read"]["bytes"] == result["memory_pass"]["bytes"] > 0
