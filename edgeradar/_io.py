@@ -30,7 +30,7 @@ import numpy as np
 
 from edgeradar_runtime import finite_or_null
 
-from .errors import OutputError
+from .errors import FormatError, OutputError
 
 _TMP_RE = re.compile(r"^\..+\.(?:tmp|old)-(?P<pid>\d+)?")
 
@@ -164,6 +164,19 @@ def strict_json(obj: Any, indent: int | None = 2) -> str:
     the text parses with a strict parser (``json.loads(..., parse_constant=...)`` raising).
     """
     return json.dumps(finite_or_null(obj), indent=indent, default=_json_default, allow_nan=False)
+
+
+def read_json(path: str | os.PathLike, what: str) -> Any:
+    """A JSON file's content; one-line :class:`FormatError` s naming the file (``what``: the kind of file)."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FormatError(f"{path}: {what} file not found") from None
+    except json.JSONDecodeError as exc:
+        raise FormatError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    except UnicodeDecodeError:
+        raise FormatError(f"{path}: not a text file (JSON expected)") from None
 
 
 def write_json(path: str | os.PathLike, obj: Any) -> None:

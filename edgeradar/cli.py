@@ -653,6 +653,32 @@ def eval_boxes(
         _print_scores(result, f"{pred} on {gt}")
 
 
+@app.command("figures")
+def figures_cmd(
+    result: Optional[Path] = typer.Argument(None, help="An experiment result (its rows.json, or edgeradar experiment "
+                                            "--json output): adds the accuracy-versus-FPS figure of its rows."),
+    out: Path = typer.Option(..., "--out", help="Folder for the PNG files (an existing non-empty one needs --force)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the simulated frame and sequence the scene figures show."),
+    force: bool = typer.Option(False, "--force", help="Replace an existing non-empty --out folder (once complete)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the written paths as JSON."),
+) -> None:
+    """Write the paper's figures as PNG: a simulated tensor frame with percentile, CA-CFAR and P3DP points; P3DP's
+    power density; MF-KDE's density beside DoppDrive; and, given a RESULT, BEV AP versus FPS with ENS and budgets."""
+    from .figures import read_result, write_figures
+
+    doc = read_result(result) if result is not None else None
+    with progress_bar("figures", 3 + (doc is not None), enabled=not as_json) as adv:
+        paths = write_figures(out, doc, seed=seed, force=force, inputs=(result,) if result else (), progress=adv)
+    skipped = None if doc is not None else "accuracy versus FPS: no RESULT given (an experiment's rows.json)"
+    if as_json:
+        _print_json({"out": str(out), "seed": seed, "figures": [str(p) for p in paths], "skipped": skipped})
+        return
+    for p in paths:
+        console.print(f"written {p}")
+    if skipped:
+        console.print(f"not written: {skipped}")
+
+
 @app.command("demo")
 def demo(
     out: Path = typer.Option(Path("edgeradar-demo"), "--out", help="Folder for everything the demo makes."),

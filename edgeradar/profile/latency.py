@@ -13,13 +13,13 @@
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from .._io import read_json
 from ..errors import FormatError
 from .cost import GraphCost
 from .targets import PRECISIONS, Target
@@ -77,12 +77,7 @@ def roofline(costs: dict[str, GraphCost], target: Target) -> dict:
 def read_measured(path: str | Path) -> dict:
     """The runtime benchmark JSON (HELPERS contract) as a latency record; one-line errors naming the key."""
     path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise FormatError(f"{path}: measured-latency file not found") from None
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    doc = read_json(path, "measured-latency")
     for key in ("bundle", "paths"):
         if key not in doc:
             raise FormatError(f"{path}: missing key {key} (expected edgeradar-runtime bench --json output)")

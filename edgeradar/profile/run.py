@@ -16,10 +16,10 @@ frame); ``counts`` holds both graphs at the frame and at capacity.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Callable
 
+from .._io import read_json
 from ..errors import FormatError
 from .candidates import count_candidate, discover
 from .ens import UNITS
@@ -51,12 +51,7 @@ def _number_at(doc: dict, dotted: str, path: Path) -> None:
 
 
 def _read_eval(path: Path) -> dict:
-    try:
-        doc = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise FormatError(f"{path}: eval file not found") from None
-    except json.JSONDecodeError as exc:
-        raise FormatError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    doc = read_json(path, "eval")
     if not isinstance(doc, dict):
         raise FormatError(f"{path}: expected one JSON object (edgeradar eval --json output)")
     for key in ("bev_ap", "ap_3d", "nds", "by_weather", "adverse"):
