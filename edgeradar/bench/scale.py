@@ -35,6 +35,7 @@ from ..scale.memory import peak_rss_mb
 from .common import machine_info
 
 SPLIT_KEYS = ("read_s", "graph_s", "write_s")
+CPU_KEYS = ("read_cpu_s", "graph_cpu_s", "write_cpu_s")
 
 
 def _simulate(out: str, sequences: int, frames: int, seed: int, shape: tuple) -> None:
@@ -84,6 +85,7 @@ def _run(data: Path, out: Path, scale: ScaleOptions) -> dict:
             "split_median_s": {k: statistics.median(s["timing"][k] for s in stats) for k in SPLIT_KEYS},
             "frame_total_median_s": statistics.median(sum(s["timing"].values()) for s in stats),
             "frame_cpu_median_s": statistics.median(s["cpu_s"] for s in stats),
+            "split_cpu_median_s": {k: statistics.median(s["cpu_timing"][k] for s in stats) for k in CPU_KEYS},
             "peak_rss_mb_per_worker": sorted(per_worker.values()), "processes": len(per_worker)}
 
 
@@ -131,17 +133,23 @@ def bench_scale(sequences: int = 2, frames: int = 4, seed: int = 0, ray: bool = 
                   if name != "local_1" and r["workers"] > 1}
     efficiency_busy = {name: r["frames_per_s_busy"] / (r["workers"] * base_busy) for name, r in runs.items()
                        if name != "local_1" and r["workers"] > 1}
+    # per-frame CPU seconds with 1 worker / with N: how much a frame's work grows when N share the machine
+    # (memory bandwidth, caches), whatever the other users' load does to the wall time
+    efficiency_cpu = {name: runs["local_1"]["frame_cpu_median_s"] / r["frame_cpu_median_s"]
+                      for name, r in runs.items() if name != "local_1" and r["workers"] > 1}
     split = runs["local_1"]["split_median_s"]
     return {
         "benchmark": "scale", "method": "p3dp", "frames": len(mats), "shape": list(shape),
         "bytes_per_frame": memory_pass["bytes"] // max(1, len(mats)),
         "runs": runs, "scaling_efficiency": efficiency, "scaling_efficiency_busy": efficiency_busy,
+        "scaling_efficiency_cpu": efficiency_cpu,
         "ray_start_s": runs["ray_2"]["start_s"] if "ray_2" in runs else None,
         "ray_unavailable": ray_error,
         "per_frame_split_s": split,
         "read_share_of_frame": split["read_s"] / sum(split.values()),
         # core-seconds per frame (CPU time of the worker, less sensitive to a shared machine's load than wall time)
         "frame_cpu_s": runs["local_1"]["frame_cpu_median_s"],
+        "per_frame_cpu_split_s": runs["local_1"]["split_cpu_median_s"],
         "memory_pass": memory_pass, "cold_read": cold,
         "driver_peak_rss_mb": driver_rss,
         "load_average_1m": {"before": load_before[0], "after": os.getloadavg()[0]},

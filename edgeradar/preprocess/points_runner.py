@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import secrets
-import time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -26,7 +25,7 @@ from .._io import write_npy
 from ..data import open_point_sequences
 from ..geometry import PAPER_ROI
 from ..scale import ScaleOptions
-from ..scale.frames_run import FrameTask, frame_result, run_frames
+from ..scale.frames_run import FrameTask, clock, frame_result, run_frames
 from ..scale.resume import file_sha256, sources_stat
 from ..scale.worker_cache import per_run
 from .align import OUTPUT_COLUMNS
@@ -71,18 +70,18 @@ class PointFrameJob:
         frames = seq.frames
         poses, times = seq.poses, seq.timestamps
         window = history_window(frames, i, self.config.frames)
-        cpu0, t0 = time.process_time(), time.perf_counter()
+        t0 = clock()
         history = [Frame(f.points(), poses[i - k], float(times[i - k])) for k, f in enumerate(window)]
-        t1 = time.perf_counter()
+        t1 = clock()
         pts = process_frames(history, self.method, self.config, backend=self.backend)
-        t2 = time.perf_counter()
+        t2 = clock()
         rel = str(Path(seq.name) / f"{frames[i].stem}.npy")
         write_npy(Path(self.folder) / rel, pts)
         entry = {"sequence": seq.name, "frame": frames[i].stem, "weather": seq.weather, "file": rel,
                  "frames_aligned": len(history), "points": int(len(pts)),
                  "sha256": file_sha256(Path(self.folder) / rel),
                  "source_stat": sources_stat(f.points_path for f in window)}
-        return frame_result(entry, t0, t1, t2, cpu0)
+        return frame_result(entry, t0, t1, t2)
 
 
 def preprocess_points_dataset(in_dir: str | Path, out_dir: str | Path, method: str, config: Any = None, *,

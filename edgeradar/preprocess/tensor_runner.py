@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import secrets
-import time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -22,7 +21,7 @@ from ..data.axes import axes_for, read_axes
 from ..data.kradar import KRadarDataset, read_radar_file
 from ..geometry import PAPER_ROI
 from ..scale import ScaleOptions
-from ..scale.frames_run import FrameTask, frame_result, run_frames
+from ..scale.frames_run import FrameTask, clock, frame_result, run_frames
 from ..scale.resume import file_sha256, sources_stat
 from ..scale.worker_cache import per_run
 from .output import check_output, finish_manifest
@@ -90,19 +89,19 @@ class TensorFrameJob:
     def __call__(self, index: int) -> dict:
         ds = per_run(self.run_id, lambda: KRadarDataset(self.in_dir))
         frame = ds.frames()[index]
-        cpu0, t0 = time.process_time(), time.perf_counter()
+        t0 = clock()
         inp = frame_input(ds, frame)
-        t1 = time.perf_counter()
+        t1 = clock()
         pts = extract_points(inp, inp.axes, self.method, self.config, with_density=self.with_density,
                              backend=self.backend)
-        t2 = time.perf_counter()
+        t2 = clock()
         rel = frame_file(frame)
         write_npy(Path(self.folder) / rel, pts)
         entry = {"sequence": frame.sequence.name, "label": frame.label_path.name, "weather": frame.sequence.weather,
                  "file": rel, "points": int(len(pts)), "sha256": file_sha256(Path(self.folder) / rel),
                  "source_stat": sources_stat([frame_source(frame)])}
         del inp, pts  # one tensor at a time: nothing of this frame outlives the call
-        return frame_result(entry, t0, t1, t2, cpu0)
+        return frame_result(entry, t0, t1, t2)
 
 
 def preprocess_tensor_dataset(in_dir: str | Path, out_dir: str | Path, method: str, config: Any = None, *,

@@ -22,12 +22,19 @@ from .options import INLINE, ScaleOptions
 from .resume import HASH_KEY, ResumableDir, config_hash, sources_stat
 
 
-def frame_result(entry: dict, started: float, read: float, computed: float, cpu_started: float) -> dict:
-    """What a frame job returns: the entry, the wall-time split (``perf_counter`` marks), the CPU seconds the
-    frame took (``process_time``: on a shared machine, the core-seconds a frame costs), this worker's peak memory."""
-    return {"entry": entry, "timing": {"read_s": read - started, "graph_s": computed - read,
-                                       "write_s": time.perf_counter() - computed},
-            "cpu_s": time.process_time() - cpu_started, "peak_rss_mb": peak_rss_mb(), "pid": os.getpid()}
+def clock() -> tuple[float, float]:
+    """A mark for :func:`frame_result`: (wall ``perf_counter``, this process's CPU ``process_time``)."""
+    return time.perf_counter(), time.process_time()
+
+
+def frame_result(entry: dict, started, read, computed) -> dict:
+    """What a frame job returns: the entry, the wall-time split and the CPU seconds of each step (marks from
+    :func:`clock`; on a shared machine CPU seconds are what a frame costs a core), this worker's peak memory."""
+    end = clock()
+    marks = {"read": (started, read), "graph": (read, computed), "write": (computed, end)}
+    return {"entry": entry, "timing": {f"{k}_s": b[0] - a[0] for k, (a, b) in marks.items()},
+            "cpu_timing": {f"{k}_cpu_s": b[1] - a[1] for k, (a, b) in marks.items()},
+            "cpu_s": end[1] - started[1], "peak_rss_mb": peak_rss_mb(), "pid": os.getpid()}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -59,7 +66,7 @@ def run_frames(out_dir: Path, header: dict, tasks: Sequence[FrameTask], job: Cal
         if not isinstance(value, ItemFailed):
             run.record(value["entry"])
             if frame_stats is not None:
-                frame_stats.append({k: value[k] for k in ("timing", "cpu_s", "peak_rss_mb", "pid")})
+                frame_stats.append({k: value[k] for k in ("timing", "cpu_timing", "cpu_s", "peak_rss_mb", "pid")})
 
     info: dict = {}
     results = map_ordered(job, todo, progress=progress, name=lambda i: str(tasks[i].sources[0]), on_result=on_result,

@@ -13,6 +13,7 @@ def test_bench_scale_measures_each_engine_on_the_same_frames():
     for run in result["runs"].values():
         assert run["frames"] == 2 and run["frames_per_s"] > 0 and set(run["split_median_s"]) == set(SPLIT_KEYS)
         assert len(run["peak_rss_mb_per_worker"]) == run["processes"] and run["frame_cpu_median_s"] > 0
+        assert set(run["split_cpu_median_s"]) == {"read_cpu_s", "graph_cpu_s", "write_cpu_s"}
     assert result["runs"]["local_2"]["processes"] == 2 and result["runs"]["local_2"]["workers"] == 2
-    assert result["scaling_efficiency"]["local_2"] > 0 and result["ray_start_s"] is None
+    assert result["scaling_efficiency_cpu"]["local_2"] > 0 and result["scaling_efficiency"]["local_2"] > 0 and result["ray_start_s"] is None
     assert result["cold_read"]["bytes"] == result["memory_pass"]["bytes"] > 0

@@ -58,3 +58,14 @@ def test_progress_counts_every_item_with_a_rate():
 def test_a_partial_of_a_top_level_function_runs_in_workers():
     fn = functools.partial(pow, 2)
     assert map_ordered(fn, range(5), workers=2) == [1, 2, 4, 8, 16]
+
+
+def test_the_experiment_cell_mapper_keeps_order_and_names_failed_cells():
+    from edgeradar.scale import ScaleOptions
+    from edgeradar.scale.cells import cell_mapper
+
+    map_cells = cell_mapper(ScaleOptions(workers=2))
+    assert map_cells(items.square, [3, 1, 2], None) == [9, 1, 4]
+    with pytest.raises(ItemsFailedError, match=r"1 of 4 cells failed \(the finished cells are cached.*\): 3: "
+                                              r"ValueError: item 3 is corrupt"):
+        map_cells(items.fail_on_three, [0, 1, 2, 3], None)
