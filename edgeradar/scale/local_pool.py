@@ -15,9 +15,11 @@ threads are limited to its share of the cores so that N workers do not oversubsc
 from __future__ import annotations
 
 import collections
+import contextlib
 import multiprocessing
 import os
 import signal
+import threading
 from multiprocessing.connection import wait
 from typing import Any, Callable, Sequence
 
@@ -41,11 +43,24 @@ def _worker_main(conn, fn: Callable, threads: int) -> None:
             conn.send((index, False, reason_of(exc)))
 
 
+@contextlib.contextmanager
+def _sigint_ignored():
+    if threading.current_thread() is not threading.main_thread():  # signal handlers belong to the main thread
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 class _Worker:
     def __init__(self, ctx, fn: Callable, threads: int):
         self.conn, child = ctx.Pipe()
         self.process = ctx.Process(target=_worker_main, args=(child, fn, threads), daemon=True)
-        self.process.start()
+        with _sigint_ignored():  # inherited through exec: a Ctrl-C while the worker imports leaves no traceback
+            self.process.start()
         child.close()
         self.index: int | None = None  # the item it holds
 
