@@ -11,6 +11,8 @@ Everything is measured side by side in one run on the same files (in a temporary
   ``frames_per_s_busy``: workers x frames / the seconds workers spent on frames, what a long run
   approaches), the scaling efficiency of both (throughput with N workers / N x that of ``local_1``), the per-frame split (read the .mat, the P3DP graph, write the
   points; medians), each worker's peak resident memory;
+- one frame's read taken apart (the file's bytes, ``loadmat``, the DREA -> DRAE transposing copy,
+  and a plain copy of the same bytes as its reference);
 - a cold read: the same files dropped from the page cache (``posix_fadvise DONTNEED``, only
   these files) and read again, the disk's read rate for this dataset.
 
@@ -67,6 +69,30 @@ def _read_all(paths: list[Path], drop_cache: bool = False) -> dict:
     return {"bytes": total, "seconds": seconds, "gb_per_s": total / seconds / 1e9 if seconds > 0 else None}
 
 
+def read_split(path: Path) -> dict:
+    """Where reading one tesseract goes, side by side (seconds): the file's bytes, ``loadmat``, the DREA -> DRAE
+    transposing copy :func:`~edgeradar.data.kradar.read_tesseract` makes, and a plain copy of as many bytes."""
+    import numpy as np
+    import scipy.io
+
+    from ..data.kradar import read_tesseract
+
+    marks = {}
+
+    def timed(name, fn):
+        t0 = time.perf_counter()
+        value = fn()
+        marks[name] = time.perf_counter() - t0
+        return value
+
+    timed("file_bytes_s", path.read_bytes)
+    arr = timed("loadmat_s", lambda: scipy.io.loadmat(path, variable_names=["arrDREA"])["arrDREA"])
+    drae = timed("transpose_copy_s", lambda: np.ascontiguousarray(np.transpose(arr, (0, 1, 3, 2)), dtype=np.float32))
+    timed("plain_copy_s", drae.copy)
+    timed("read_tesseract_s", lambda: read_tesseract(path))
+    return marks
+
+
 def _run(data: Path, out: Path, scale: ScaleOptions) -> dict:
     stats: list = []
     t0 = time.perf_counter()
@@ -115,6 +141,7 @@ def bench_scale(sequences: int = 2, frames: int = 4, seed: int = 0, ray: bool = 
                 f.unlink()
         mats = sorted(data.glob("*/radar_tesseract/*.mat"))
         memory_pass = _read_all(mats)
+        tesseract_read = read_split(mats[0])
         runs = {"local_1": _run(data, Path(tmp) / "out", ScaleOptions(workers=1, one_worker_pool=True)),
                 "local_2": _run(data, Path(tmp) / "out", ScaleOptions(workers=2))}
         ray_error = None
@@ -150,7 +177,7 @@ def bench_scale(sequences: int = 2, frames: int = 4, seed: int = 0, ray: bool = 
         # core-seconds per frame (CPU time of the worker, less sensitive to a shared machine's load than wall time)
         "frame_cpu_s": runs["local_1"]["frame_cpu_median_s"],
         "per_frame_cpu_split_s": runs["local_1"]["split_cpu_median_s"],
-        "memory_pass": memory_pass, "cold_read": cold,
+        "memory_pass": memory_pass, "cold_read": cold, "read_tesseract_split_s": tesseract_read,
         "driver_peak_rss_mb": driver_rss,
         "load_average_1m": {"before": load_before[0], "after": os.getloadavg()[0]},
         "machine": machine_info(),

@@ -17,3 +17,4 @@ def test_bench_scale_measures_each_engine_on_the_same_frames():
     assert result["runs"]["local_2"]["processes"] == 2 and result["runs"]["local_2"]["workers"] == 2
     assert result["scaling_efficiency_cpu"]["local_2"] > 0 and result["scaling_efficiency"]["local_2"] > 0 and result["ray_start_s"] is None
     assert result["cold_read"]["bytes"] == result["memory_pass"]["bytes"] > 0
+    assert result["read_tesseract_split_s"]["transpose_copy_s"] > 0
