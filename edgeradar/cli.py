@@ -35,6 +35,9 @@ preprocess_app = typer.Typer(help="Turn radar tensors or point-cloud sequences i
 app.add_typer(preprocess_app, name="preprocess")
 bench_app = typer.Typer(help="Benchmarks: measured side by side in one run, printed as JSON.", no_args_is_help=True)
 app.add_typer(bench_app, name="bench")
+experiment_app = typer.Typer(help="The paper's tables on simulated or your own data: train, evaluate, export, "
+                             "FPS, ENS for every row at several seeds.", no_args_is_help=True)
+app.add_typer(experiment_app, name="experiment")
 console = Console()
 
 
@@ -651,6 +654,70 @@ def eval_boxes(
         _print_json(result)
     else:
         _print_scores(result, f"{pred} on {gt}")
+
+
+def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int], quick: bool,
+                models: Optional[list[str]], preprocess: Optional[list[str]], figures: Optional[Path], force: bool,
+                as_json: bool) -> None:
+    from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment
+    from .experiment.spec import table_rows
+    from .experiment.table import LEGEND, claims_text, rich_table
+
+    n_seeds = seeds if seeds is not None else (QUICK_SEEDS if quick else FULL_SEEDS)
+    if n_seeds < 1:
+        _fail(f"experiment: --seeds must be >= 1, got {n_seeds}")
+    cells = len(table_rows(table, models, preprocess)) * n_seeds
+    if figures is not None:
+        check_output(figures, force, [out, data], flag="--figures")
+    with progress_bar(f"experiment {table}", cells, enabled=not as_json) as adv:
+        result = run_experiment(table, out, seeds=range(n_seeds), sizes=(QUICK_SIZES if quick else FULL_SIZES)[table],
+                                data=data, models=models, preprocess=preprocess, progress=adv)
+    if figures is not None:
+        from .figures import write_experiment_figures  # engineer fig14's module (contract 3)
+
+        result["figures"] = [str(p) for p in write_experiment_figures(figures, result, seed=0, force=force)]
+    if as_json:
+        _print_json(result)
+        return
+    console.print(rich_table(result))
+    console.print(LEGEND)
+    console.print("claims of the paper on these data:\n" + claims_text(result), markup=False)
+    console.print(f"{result['cells']} cells ({result['cells_cached']} read back from the cache) in "
+                  f"{result['wall_seconds'] / 60:.1f} min; {out / 'rows.json'}, {out / 'table.md'}"
+                  + (f"; figures in {figures}" if figures is not None else ""), markup=False)
+
+
+def _experiment_options(table: str):
+    """The options both experiment commands take (one name per meaning, as the other commands)."""
+    def command(
+        out: Path = typer.Option(..., "--out", help="Experiment folder: data, cached preprocessing, one folder per "
+                                 "cell, rows.json, table.md. Rerun with the same arguments: finished cells are read "
+                                 "back, an interrupted run resumes; another experiment's folder is refused."),
+        data: Optional[Path] = typer.Option(None, "--data", help="Your own data: DIR/train and DIR/test, "
+                                            + ("K-Radar-layout tensor datasets." if table == "tensor" else
+                                               "edgeradar point datasets or View-of-Delft folders.")
+                                            + " Default: simulated, normal and adverse weather."),
+        seeds: Optional[int] = typer.Option(None, "--seeds", help="Training seeds per row (mean and spread); "
+                                            "default 3, with --quick 1."),
+        quick: bool = typer.Option(False, "--quick", help="The same rows on fewer frames and epochs, one seed "
+                                   "(under 10 minutes here)."),
+        models: Optional[list[str]] = typer.Option(None, "--model", help="Only this detector's rows (repeatable)."),
+        preprocess: Optional[list[str]] = typer.Option(None, "--preprocess", help="Only this preprocessing's rows "
+                                                       "(repeatable)."),
+        figures: Optional[Path] = typer.Option(None, "--figures", help="Also write the figures (PNG) to this folder."),
+        force: bool = typer.Option(False, "--force", help="Replace an existing --figures folder."),
+        as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object."),
+    ) -> None:
+        _experiment(table, out, data, seeds, quick, models, preprocess, figures, force, as_json)
+    return command
+
+
+experiment_app.command("tensor", help="Table 'Results of tensor preprocessing': RTNH-style, RadarPillar-Net, "
+                       "RPFA-Net with CA-CFAR, percentile 5 %, P3DP; BEV / 3D AP, AP adverse, NDS, FPS (the "
+                       "exported bundle through the runtime, here), ENS, beside the paper.")(_experiment_options("tensor"))
+experiment_app.command("points", help="Table 'Results of point-cloud preprocessing': PointPillars, RadarPillar-Net, "
+                       "RPFA-Net, MF-Net-style with none, alignment, DoppDrive, MF-KDE; the same columns, beside the "
+                       "paper.")(_experiment_options("points"))
 
 
 @app.command("demo")

@@ -34,6 +34,18 @@ PAPER_ROWS = {
     ("mfnet", "align"): (40.51, 25.31, 53.15), ("mfnet", "doppdrive"): (40.44, 23.28, 53.10),
     ("mfnet", "mfkde"): (40.16, 21.29, 54.17),
 }
+# (model, method) -> 3D AP %, the same tables' fourth column
+PAPER_AP_3D = {
+    ("rtnh", "cfar"): 55.47, ("rtnh", "percentile"): 56.05, ("rtnh", "p3dp"): 59.99,
+    ("radarpillars", "cfar"): 54.12, ("radarpillars", "percentile"): 54.10, ("radarpillars", "p3dp"): 55.69,
+    ("rpfa", "cfar"): 39.67, ("rpfa", "percentile"): 46.05, ("rpfa", "p3dp"): 53.99,
+    ("pointpillars", "none"): 31.05, ("pointpillars", "align"): 32.57, ("pointpillars", "doppdrive"): 32.64,
+    ("pointpillars", "mfkde"): 32.72,
+    ("radarpillars", "none"): 33.63, ("radarpillars", "align"): 33.85, ("radarpillars", "doppdrive"): 33.98,
+    ("radarpillars", "mfkde"): 32.94,
+    ("rpfa", "none"): 25.99, ("rpfa", "align"): 31.59, ("rpfa", "doppdrive"): 31.95, ("rpfa", "mfkde"): 32.14,
+    ("mfnet", "align"): 33.77, ("mfnet", "doppdrive"): 34.84, ("mfnet", "mfkde"): 39.21,
+}
 # accuracy scale (percent or fraction) x (p, m) scale (NetScore's millions / billions, or raw counts)
 UNIT_CHOICES = {"a, r, n in %; p in M, m in G (NetScore)": (1.0, 1e6, 1e9),
                 "a, r, n as fractions; p in M, m in G": (0.01, 1e6, 1e9),

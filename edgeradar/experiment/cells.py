@@ -1,0 +1,159 @@
+"""One table cell: train, evaluate on the test set, export, FPS through the runtime, profile; cached.
+
+:func:`run_cell` is top-level, picklable and idempotent: everything a cell's numbers depend on
+is in its :class:`~.spec.CellSpec`, whose hash names the cell's folder under
+``work_dir/cells``. Each stage leaves its result there before the next starts, so an
+interrupted cell resumes at the stage it was in (training at its last complete epoch), and a
+finished cell (``cell.json``) is read back without running anything. Cells share only the
+cached preprocessing (``work_dir/points``, made before the cells run), so they can run in any
+order, in any process.
+
+Stages and what they use:
+
+- train: :func:`edgeradar.train.train` on the training split (checkpoint ``model.pt``);
+- evaluate: the checkpoint's detector on the cached test-split points, scored by
+  :func:`edgeradar.eval.scoring.evaluate` (BEV AP, 3D AP at IoU 0.3, per weather, NDS) (``eval.json``);
+- only in the cell with ``spec.measure`` (the runner sets it for one seed per row: the bundle's
+  graphs, hence FPS, parameters and MACs, do not depend on the seed, and an export costs more
+  than a short training here):
+  export with :func:`edgeradar.export.bundle.export_bundle` and its parity check (``bundle/``);
+  FPS with :func:`edgeradar_runtime.bench.bench_bundle`, the Python runtime (``bench.json``);
+  the detector's parameters and MACs at the profiler's representative frame
+  (:func:`edgeradar.profile.candidates.count_candidate`, ``count.json``).
+
+ENS (:func:`edgeradar.profile.screening.score`, NetScore's units) is computed per seed when the
+cells are aggregated: that seed's accuracy terms with the row's parameters and MACs.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from .._io import write_json
+from ..errors import FormatError
+from .data import POINTS_CACHE
+from .spec import CellSpec
+
+CELLS_FOLDER = "cells"
+CELL_FILE = "cell.json"
+ACCURACY = ("bev_ap", "ap_3d", "ap_adverse", "nds")  # each seed's, on the test split
+METRICS = ACCURACY + ("fps", "ens", "params", "macs")  # a row's numbers
+# what the exported bundle gives, the same at every seed (same graphs, other weights): measured by one cell per row
+SEED_INDEPENDENT = ("fps", "params", "macs", "macs_frame", "fps_basis")
+FPS_BASIS = ("edgeradar_runtime.bench.bench_bundle on this machine: the exported bundle through the Python runtime "
+             "(numpy + onnxruntime, CPU provider; preprocessing graph, detector graph, decoding and NMS), FPS = timed "
+             "frames / sum of their wall times")
+
+
+def cell_folder(spec: CellSpec, work_dir: str | Path) -> Path:
+    return Path(work_dir) / CELLS_FOLDER / spec.folder_name()
+
+
+def read_cell(spec: CellSpec, work_dir: str | Path) -> dict | None:
+    """The finished cell's result, or None when it has not finished (or was made by another spec)."""
+    path = cell_folder(spec, work_dir) / CELL_FILE
+    if not path.is_file():
+        return None
+    try:
+        result = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None  # cannot happen through the atomic write; recompute rather than trust it
+    return result if result.get("spec") == spec.to_dict() else None
+
+
+def _stage(path: Path, compute):
+    """``compute()``'s JSON result, written to ``path``; read back when an earlier run wrote it."""
+    if path.is_file():
+        return json.loads(path.read_text())
+    result = compute()
+    write_json(path, result)
+    return result
+
+
+def _train(spec: CellSpec, folder: Path, cache: Path, progress) -> dict:
+    from ..models import GridConfig
+    from ..train import TrainConfig, train
+    from ..train.checkpoint import load_checkpoint
+
+    ckpt = folder / "model.pt"
+    resume = ckpt.is_file()
+    if resume and load_checkpoint(ckpt)["training"]["epochs_done"] >= spec.epochs:
+        return load_checkpoint(ckpt)["training"]
+    train(spec.model, spec.train_data, ckpt, preprocess=spec.preprocess, model_config=spec.model_config,
+          grid=GridConfig(max_pillars=spec.max_pillars),
+          config=TrainConfig(epochs=spec.epochs, batch_size=spec.batch_size, lr=spec.lr, seed=spec.seed),
+          cache_dir=cache, resume=resume, progress=progress)
+    return load_checkpoint(ckpt)["training"]
+
+
+def _evaluate(spec: CellSpec, folder: Path, cache: Path) -> dict:
+    from ..eval.scoring import evaluate
+    from ..predict import Predictor
+    from ..train.data import ground_truth_of, load_samples, preprocess_spec
+
+    samples = load_samples(spec.test_data, preprocess_spec(spec.preprocess), cache)
+    if not samples:
+        raise FormatError(f"{spec.test_data}: the test split holds no frames")
+    predictor = Predictor(folder / "model.pt")
+    return evaluate(ground_truth_of(samples), {s.key: predictor.detect(s.points) for s in samples})
+
+
+def _bench(spec: CellSpec, bundle: Path) -> dict:
+    from edgeradar_runtime.bench import bench_bundle
+
+    return bench_bundle(bundle, frames=spec.bench_frames, warmup=spec.bench_warmup, use_c=False)
+
+
+def _count(bundle: Path) -> dict:
+    from ..profile.candidates import count_candidate
+
+    det = count_candidate(bundle).frame["detector"]
+    return {"params": det.params, "macs": det.macs, "macs_frame": det.frame}
+
+
+def _measure(folder: Path, spec: CellSpec) -> dict:
+    """Export the checkpoint, time the bundle through the runtime, count the detector (each stage kept)."""
+    from ..export.bundle import export_bundle
+
+    bundle = folder / "bundle"
+    if not (bundle / "manifest.json").is_file():
+        export_bundle(folder / "model.pt", bundle, force=True, parity_seeds=(0,), reference_frames=0)
+    bench = _stage(folder / "bench.json", lambda: _bench(spec, bundle))
+    counted = _stage(folder / "count.json", lambda: _count(bundle))
+    return {"fps": bench["paths"]["python"]["fps"], **counted,
+            "fps_basis": f"{FPS_BASIS}; input: {bench['input']['source']}"}
+
+
+def run_cell(spec: CellSpec, work_dir: str | Path, progress=None) -> dict:
+    """Run (or read back) one cell; returns its result (``cell.json``).
+
+    ``progress(n, **fields)``: advanced once per training step (optional; pool workers pass none).
+    """
+    done = read_cell(spec, work_dir)
+    if done is not None:
+        return {**done, "cached": True}
+    folder = cell_folder(spec, work_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    cache = Path(work_dir) / POINTS_CACHE
+    training = _train(spec, folder, cache, progress)
+    ev = _stage(folder / "eval.json", lambda: _evaluate(spec, folder, cache))
+    measured = _measure(folder, spec) if spec.measure else dict.fromkeys(SEED_INDEPENDENT)
+    normal = (ev.get("by_weather") or {}).get("normal")
+    adverse = ev.get("adverse")
+    result = {
+        "spec": spec.to_dict(), "config_hash": spec.config_hash(), "folder": str(folder),
+        "table": spec.table, "model": spec.model, "preprocess": spec.preprocess, "seed": spec.seed,
+        "measured": spec.measure, "bev_ap": ev["bev_ap"], "ap_3d": ev["ap_3d"],
+        "ap_adverse": adverse["bev_ap"] if adverse else None, "ap_normal": normal["bev_ap"] if normal else None,
+        "nds": ev["nds"], **measured,
+        "test": {"frames": ev["frames"], "gt_boxes": ev["gt_boxes"], "predictions": ev["predictions"]},
+        "training": {"epochs": training["epochs_done"], "steps": training["steps"], "frames": training["frames"],
+                     "seconds": sum(h["seconds"] for h in training["history"]),
+                     "last_loss": training["history"][-1]["loss"]},
+        "seconds": time.perf_counter() - t0,
+    }
+    write_json(folder / CELL_FILE, result)
+    return {**result, "cached": False}

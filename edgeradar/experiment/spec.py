@@ -1,0 +1,169 @@
+"""What an experiment runs: the paper's two tables as data, the run sizes, one cell's spec.
+
+A table is rows of (detector, preprocessing) as the paper prints them (Tables "Results of
+tensor preprocessing" and "Results of point-cloud preprocessing"); a cell is one row at one
+seed. :class:`CellSpec` holds everything a cell's result depends on, so its
+:meth:`~CellSpec.config_hash` names the cell's cache folder: a cell with the same hash is
+read back, never recomputed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+
+from .. import __version__
+from .._config import Flag, Interval, ValidatedConfig, positive
+from ..errors import ConfigError
+from ..models.registry import MODELS
+from ..preprocess.point_methods import POINT_METHODS
+from ..preprocess.tensor_methods import TENSOR_METHODS
+
+# the paper's rows, in its order: table -> ((model, (preprocessing, ...)), ...)
+TABLES: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
+    "tensor": (("rtnh", ("cfar", "percentile", "p3dp")),
+               ("radarpillars", ("cfar", "percentile", "p3dp")),
+               ("rpfa", ("cfar", "percentile", "p3dp"))),
+    "points": (("pointpillars", ("none", "align", "doppdrive", "mfkde")),
+               ("radarpillars", ("none", "align", "doppdrive", "mfkde")),
+               ("rpfa", ("none", "align", "doppdrive", "mfkde")),
+               ("mfnet", ("align", "doppdrive", "mfkde"))),
+}
+TABLE_METHODS = {"tensor": TENSOR_METHODS, "points": POINT_METHODS}  # which registry a table's methods come from
+
+# Reduced detector widths (as edgeradar/demo.py's DEMO_MODEL): one BEV stage of one block and two of two,
+# 32 to 64 channels. The paper's widths cost 30-130 s per model and epoch over 200 frames here (README);
+# these are what lets every row train at three seeds on two shared cores. RTNH-style is small already.
+REDUCED_WIDTHS: dict[str, dict | None] = {
+    "pointpillars": {"pfn_channels": 32, "channels": [32, 64, 64], "layers": [1, 2, 2], "upsample_channels": 32},
+    "radarpillars": {"channels": 32, "embed": 32, "layers": [1, 2, 2]},
+    "rpfa": {"pillar_channels": 32, "channels": [32, 64, 64], "layers": [1, 2, 2], "upsample_channels": 32},
+    "mfnet": {"pfn_channels": 32, "channels": [32, 64, 64], "layers": [1, 2, 2], "upsample_channels": 32},
+    "rtnh": None,
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSizes(ValidatedConfig):
+    """How big a run is: the simulated data, the training, the FPS benchmark.
+
+    Parameters
+    ----------
+    train_sequences, test_sequences : int
+        Simulated sequences; sequence ``s`` has K-Radar's weather ``s mod 7`` (normal, overcast,
+        fog, rain, sleet, light snow, heavy snow), so 7 covers every condition. The test set is
+        simulated with another seed (other scenes). Ignored with ``--data``.
+    train_frames_per_sequence, test_frames_per_sequence : int
+        Frames per simulated sequence (10 Hz).
+    epochs, batch_size, lr : training (``edgeradar train``'s meaning).
+    max_pillars : int
+        Non-empty pillars a detector holds per frame.
+    reduced_widths : bool
+        Train :data:`REDUCED_WIDTHS` instead of the paper's widths.
+    bench_frames, bench_warmup : int
+        Timed and untimed frames of the runtime benchmark giving FPS.
+    """
+
+    train_sequences: int = 7
+    train_frames_per_sequence: int = 8
+    test_sequences: int = 7
+    test_frames_per_sequence: int = 4
+    epochs: int = 6
+    batch_size: int = 4
+    lr: float = 3e-3
+    max_pillars: int = 3000
+    reduced_widths: bool = True
+    bench_frames: int = 5
+    bench_warmup: int = 1
+
+    _constraints = {
+        "train_sequences": Interval(1, 1000, integer=True), "train_frames_per_sequence": Interval(1, 10000, integer=True),
+        "test_sequences": Interval(1, 1000, integer=True), "test_frames_per_sequence": Interval(1, 10000, integer=True),
+        "epochs": Interval(1, 1000, integer=True), "batch_size": Interval(1, 256, integer=True), "lr": positive(),
+        "max_pillars": Interval(1, 100000, integer=True), "reduced_widths": Flag(),
+        "bench_frames": Interval(1, 1000, integer=True), "bench_warmup": Interval(0, 100, integer=True),
+    }
+
+
+# --quick: the same rows at one seed, on fewer frames and epochs; under 10 minutes here per table
+QUICK_SIZES = {
+    "tensor": RunSizes(train_frames_per_sequence=3, test_frames_per_sequence=2, epochs=2, bench_frames=2),
+    "points": RunSizes(train_frames_per_sequence=6, test_frames_per_sequence=6, epochs=2, bench_frames=2),
+}
+# the full run (three seeds); sized from measured per-cell cost to finish in about 45 minutes here
+FULL_SIZES = {
+    "tensor": RunSizes(train_frames_per_sequence=8, test_frames_per_sequence=4, epochs=6),
+    "points": RunSizes(train_frames_per_sequence=10, test_frames_per_sequence=8, epochs=6),
+}
+FULL_SEEDS = 3
+QUICK_SEEDS = 1
+
+
+def table_rows(table: str, models: list[str] | None = None,
+               preprocess: list[str] | None = None) -> list[tuple[str, str]]:
+    """The (model, preprocessing) rows of ``table``, optionally only those of the given models / methods."""
+    if table not in TABLES:
+        raise ConfigError(f"unknown experiment table {table!r}; expected one of {', '.join(TABLES)}")
+    rows = [(m, p) for m, methods in TABLES[table] for p in methods]
+    in_table = {m for m, _ in rows}
+    for m in models or ():
+        MODELS.get(m)  # an unknown name lists the known ones
+        if m not in in_table:
+            raise ConfigError(f"experiment {table}: model {m!r} is not in the paper's {table} table "
+                              f"({', '.join(sorted(in_table))})")
+    for p in preprocess or ():
+        TABLE_METHODS[table].get(p)
+    return [(m, p) for m, p in rows if (not models or m in models) and (not preprocess or p in preprocess)]
+
+
+@dataclasses.dataclass(frozen=True)
+class CellSpec:
+    """One table cell: a (model, preprocessing) row at one seed, with everything its numbers depend on.
+
+    ``measure``: this cell also exports, times and counts (see :mod:`.cells`).
+    ``data_fingerprint`` identifies the training and test data (their cached preprocessing's names,
+    which hash the files); ``model_config_json`` the detector widths (``"null"``: the paper's).
+    """
+
+    table: str
+    model: str
+    preprocess: str
+    seed: int
+    train_data: str
+    test_data: str
+    data_fingerprint: str
+    epochs: int
+    batch_size: int
+    lr: float
+    max_pillars: int
+    model_config_json: str
+    bench_frames: int
+    bench_warmup: int
+    measure: bool = True  # export, FPS, params, MACs (one cell per row does it)
+
+    @classmethod
+    def build(cls, table: str, model: str, preprocess: str, seed: int, sizes: RunSizes, train_data, test_data,
+              data_fingerprint: str, measure: bool = True) -> "CellSpec":
+        widths = REDUCED_WIDTHS.get(model) if sizes.reduced_widths else None
+        return cls(table, model, preprocess, int(seed), str(train_data), str(test_data), data_fingerprint,
+                   sizes.epochs, sizes.batch_size, float(sizes.lr), sizes.max_pillars,
+                   json.dumps(widths, sort_keys=True), sizes.bench_frames, sizes.bench_warmup, bool(measure))
+
+    @property
+    def model_config(self) -> dict | None:
+        return json.loads(self.model_config_json)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    def config_hash(self) -> str:
+        """16 hex digits of SHA-256 over every field and the edgeradar version."""
+        blob = json.dumps({**self.to_dict(), "edgeradar_version": __version__}, sort_keys=True)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def folder_name(self) -> str:
+        return f"{self.table}-{self.model}-{self.preprocess}-seed{self.seed}-{self.config_hash()}"
+
+    def __str__(self) -> str:
+        return f"{self.model} + {self.preprocess}, seed {self.seed}"
