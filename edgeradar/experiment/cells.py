@@ -82,7 +82,7 @@ def _train(spec: CellSpec, folder: Path, cache: Path, progress) -> dict:
     if resume and load_checkpoint(ckpt)["training"]["epochs_done"] >= spec.epochs:
         return load_checkpoint(ckpt)["training"]
     train(spec.model, spec.train_data, ckpt, preprocess=spec.preprocess, model_config=spec.model_config,
-          grid=GridConfig(max_pillars=spec.max_pillars),
+          grid=GridConfig(pillar_size_m=spec.pillar_size_m, max_pillars=spec.max_pillars),
           config=TrainConfig(epochs=spec.epochs, batch_size=spec.batch_size, lr=spec.lr, seed=spec.seed),
           cache_dir=cache, resume=resume, progress=progress)
     return load_checkpoint(ckpt)["training"]

@@ -36,16 +36,15 @@ def user_splits(data_dir: str | Path, table: str) -> tuple[Path, Path]:
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
         raise FormatError(f"{data_dir}: --data folder not found")
-    splits = []
-    for split in SPLITS:
-        path = data_dir / split
+    splits = [data_dir / split for split in SPLITS]
+    for split, path in zip(SPLITS, splits):  # both present before either is read
         if not path.is_dir():
             raise FormatError(f"{data_dir}: no {split}/ folder; --data expects {data_dir}/train and {data_dir}/test, "
                               f"each {TABLE_DATA[table]}")
+    for path in splits:
         if is_kradar_dataset(path) != (table == "tensor"):
             raise FormatError(f"{path}: the {table} experiment needs {TABLE_DATA[table]}; this is "
                               f"{'a K-Radar tensor dataset' if is_kradar_dataset(path) else 'not one'}")
-        splits.append(path)
     return splits[0], splits[1]
 
 

@@ -32,14 +32,14 @@ TABLES: dict[str, tuple[tuple[str, tuple[str, ...]], ...]] = {
 }
 TABLE_METHODS = {"tensor": TENSOR_METHODS, "points": POINT_METHODS}  # which registry a table's methods come from
 
-# Reduced detector widths (as edgeradar/demo.py's DEMO_MODEL): one BEV stage of one block and two of two,
-# 32 to 64 channels. The paper's widths cost 30-130 s per model and epoch over 200 frames here (README);
-# these are what lets every row train at three seeds on two shared cores. RTNH-style is small already.
+# Reduced detector widths: one block per BEV stage, 16 to 32 channels (RTNH-style is small already and keeps its
+# own). The paper's widths cost 30-130 s per model and epoch over 200 frames here (README "Measured here"); these,
+# with 0.8 m pillars (RunSizes.pillar_size_m), are what lets every row train at three seeds on two shared cores.
 REDUCED_WIDTHS: dict[str, dict | None] = {
-    "pointpillars": {"pfn_channels": 32, "channels": [32, 64, 64], "layers": [1, 2, 2], "upsample_channels": 32},
-    "radarpillars": {"channels": 32, "embed": 32, "layers": [1, 2, 2]},
-    "rpfa": {"pillar_channels": 32, "channels": [32, 64, 64], "layers": [1, 2, 2], "upsample_channels": 32},
-    "mfnet": {"pfn_channels": 32, "channels": [32, 64, 64], "layers": [1, 2, 2], "upsample_channels": 32},
+    "pointpillars": {"pfn_channels": 16, "channels": [16, 32, 32], "layers": [1, 1, 1], "upsample_channels": 16},
+    "radarpillars": {"channels": 16, "embed": 16, "layers": [1, 1, 1]},
+    "rpfa": {"pillar_channels": 16, "channels": [16, 32, 32], "layers": [1, 1, 1], "upsample_channels": 16},
+    "mfnet": {"pfn_channels": 16, "channels": [16, 32, 32], "layers": [1, 1, 1], "upsample_channels": 16},
     "rtnh": None,
 }
 
@@ -59,6 +59,9 @@ class RunSizes(ValidatedConfig):
     epochs, batch_size, lr : training (``edgeradar train``'s meaning).
     max_pillars : int
         Non-empty pillars a detector holds per frame.
+    pillar_size_m : float
+        BEV cell (and RTNH-style voxel) size; 0.8 m, twice the detectors' default, quarters the BEV
+        grid (92 x 40 cells over the paper's ROI).
     reduced_widths : bool
         Train :data:`REDUCED_WIDTHS` instead of the paper's widths.
     bench_frames, bench_warmup : int
@@ -70,9 +73,10 @@ class RunSizes(ValidatedConfig):
     test_sequences: int = 7
     test_frames_per_sequence: int = 4
     epochs: int = 6
-    batch_size: int = 4
+    batch_size: int = 2
     lr: float = 3e-3
     max_pillars: int = 3000
+    pillar_size_m: float = 0.8
     reduced_widths: bool = True
     bench_frames: int = 5
     bench_warmup: int = 1
@@ -81,20 +85,20 @@ class RunSizes(ValidatedConfig):
         "train_sequences": Interval(1, 1000, integer=True), "train_frames_per_sequence": Interval(1, 10000, integer=True),
         "test_sequences": Interval(1, 1000, integer=True), "test_frames_per_sequence": Interval(1, 10000, integer=True),
         "epochs": Interval(1, 1000, integer=True), "batch_size": Interval(1, 256, integer=True), "lr": positive(),
-        "max_pillars": Interval(1, 100000, integer=True), "reduced_widths": Flag(),
+        "max_pillars": Interval(1, 100000, integer=True), "pillar_size_m": positive(), "reduced_widths": Flag(),
         "bench_frames": Interval(1, 1000, integer=True), "bench_warmup": Interval(0, 100, integer=True),
     }
 
 
 # --quick: the same rows at one seed, on fewer frames and epochs; under 10 minutes here per table
 QUICK_SIZES = {
-    "tensor": RunSizes(train_frames_per_sequence=3, test_frames_per_sequence=2, epochs=2, bench_frames=2),
-    "points": RunSizes(train_frames_per_sequence=6, test_frames_per_sequence=6, epochs=2, bench_frames=2),
+    "tensor": RunSizes(train_frames_per_sequence=2, test_frames_per_sequence=2, epochs=4, bench_frames=2),
+    "points": RunSizes(train_frames_per_sequence=3, test_frames_per_sequence=2, epochs=4, bench_frames=2),
 }
 # the full run (three seeds); sized from measured per-cell cost to finish in about 45 minutes here
 FULL_SIZES = {
-    "tensor": RunSizes(train_frames_per_sequence=8, test_frames_per_sequence=4, epochs=6),
-    "points": RunSizes(train_frames_per_sequence=10, test_frames_per_sequence=8, epochs=6),
+    "tensor": RunSizes(train_frames_per_sequence=4, test_frames_per_sequence=3, epochs=6, bench_frames=3),
+    "points": RunSizes(train_frames_per_sequence=5, test_frames_per_sequence=3, epochs=6, bench_frames=3),
 }
 FULL_SEEDS = 3
 QUICK_SEEDS = 1
@@ -137,6 +141,7 @@ class CellSpec:
     batch_size: int
     lr: float
     max_pillars: int
+    pillar_size_m: float
     model_config_json: str
     bench_frames: int
     bench_warmup: int
@@ -147,7 +152,7 @@ class CellSpec:
               data_fingerprint: str, measure: bool = True) -> "CellSpec":
         widths = REDUCED_WIDTHS.get(model) if sizes.reduced_widths else None
         return cls(table, model, preprocess, int(seed), str(train_data), str(test_data), data_fingerprint,
-                   sizes.epochs, sizes.batch_size, float(sizes.lr), sizes.max_pillars,
+                   sizes.epochs, sizes.batch_size, float(sizes.lr), sizes.max_pillars, float(sizes.pillar_size_m),
                    json.dumps(widths, sort_keys=True), sizes.bench_frames, sizes.bench_warmup, bool(measure))
 
     @property

@@ -1,0 +1,45 @@
+"""``edgeradar experiment``: help, and bad input as one line with exit status 2 before anything runs."""
+
+import pytest
+from typer.testing import CliRunner
+
+from edgeradar.cli import app
+
+from ..faults.cli_helpers import run_cli
+
+
+@pytest.mark.parametrize("table", ["tensor", "points"])
+def test_both_commands_have_help(table):
+    result = CliRunner().invoke(app, ["experiment", table, "--help"])
+    assert result.exit_code == 0
+    assert "--seeds" in result.output and "--quick" in result.output and "--figures" in result.output
+
+
+@pytest.mark.parametrize("args, message", [
+    (["points", "--model", "pointnet"], "unknown model 'pointnet'; expected one of"),
+    (["tensor", "--model", "mfnet"], "model 'mfnet' is not in the paper's tensor table"),
+    (["points", "--preprocess", "p3dp"], "unknown point preprocessing method 'p3dp'"),
+    (["tensor", "--seeds", "0"], "--seeds must be >= 1"),
+])
+def test_bad_names_are_one_line_exit_2(tmp_path, args, message):
+    proc = run_cli("experiment", *args, "--out", str(tmp_path / "exp"))
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0 and "Traceback" not in proc.stderr
+    assert not (tmp_path / "exp").exists()
+
+
+def test_data_without_a_test_split_is_refused(tmp_path):
+    (tmp_path / "mine" / "train").mkdir(parents=True)
+    proc = run_cli("experiment", "tensor", "--data", str(tmp_path / "mine"), "--out", str(tmp_path / "exp"))
+    assert proc.returncode == 2
+    assert "no test/ folder; --data expects" in proc.stderr
+    assert not (tmp_path / "exp").exists()
+
+
+def test_an_output_inside_the_data_is_refused(tmp_path):
+    for split in ("train", "test"):
+        (tmp_path / "mine" / split / "1" / "info_label").mkdir(parents=True)
+    proc = run_cli("experiment", "tensor", "--data", str(tmp_path / "mine"), "--out", str(tmp_path / "mine" / "exp"))
+    assert proc.returncode == 2
+    assert "lies inside the input" in proc.stderr

@@ -1,0 +1,125 @@
+"""A tiny experiment end to end: the result's shape, the cache (a rerun trains nothing), resuming, map_cells."""
+
+import functools
+import json
+import pickle
+
+import pytest
+
+import edgeradar.train
+from edgeradar._io import strict_json
+from edgeradar.errors import FormatError, OutputError
+from edgeradar.experiment import RunSizes, run_experiment
+from edgeradar.experiment.cells import CELL_FILE, run_cell
+from edgeradar.experiment.runner import ROWS_FILE, TABLE_FILE, sequential_map
+
+# three sequences: normal, overcast, fog (adverse); one epoch of a reduced PointPillars
+TINY = RunSizes(train_sequences=3, train_frames_per_sequence=2, test_sequences=3, test_frames_per_sequence=2,
+                epochs=1, bench_frames=1, bench_warmup=0)
+ROW_KEYS = {"model", "preprocess", "bev_ap", "ap_3d", "ap_adverse", "nds", "fps", "ens", "params", "macs", "spread",
+            "per_seed", "fps_basis"}
+
+
+def _run(out, **kwargs):
+    return run_experiment("points", out, seeds=[0, 1], sizes=TINY, models=["pointpillars"], preprocess=["none"],
+                          **kwargs)
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    out = tmp_path_factory.mktemp("experiment") / "exp"
+    return out, _run(out)
+
+
+def _no_training(*args, **kwargs):
+    raise AssertionError("a cached cell was trained again")
+
+
+@pytest.mark.slow
+def test_the_result_has_the_contracts_shape(tiny):
+    out, result = tiny
+    assert result["table"] == "points" and result["seeds"] == [0, 1]
+    (row,) = result["rows"]
+    assert ROW_KEYS <= set(row)
+    assert (row["model"], row["preprocess"]) == ("pointpillars", "none")
+    assert [s["seed"] for s in row["per_seed"]] == [0, 1]
+    assert row["fps"] > 0 and row["params"] > 0 and row["macs"] > 0
+    assert "bench_bundle" in row["fps_basis"]
+    assert set(row["spread"]) >= {"bev_ap", "ap_3d", "nds", "ens"}
+    assert row["spread"]["fps"] is None  # one bundle per row
+    assert 0 <= row["bev_ap"] <= 100 and 0 <= row["nds"] <= 1
+    text = strict_json(result)
+    assert json.loads(text, parse_constant=lambda c: pytest.fail(f"non-strict JSON {c}")) is not None
+    assert json.loads((out / ROWS_FILE).read_text())["rows"][0]["model"] == "pointpillars"
+    assert "PointPillars" in (out / TABLE_FILE).read_text()
+    assert result["data"]["source"] == "simulated"
+
+
+@pytest.mark.slow
+def test_a_rerun_reads_every_cell_back_without_training(tiny, monkeypatch):
+    out, first = tiny
+    cells = sorted((out / "cells").glob(f"*/{CELL_FILE}"))
+    assert len(cells) == 2
+    before = {p: p.stat().st_mtime_ns for p in cells}
+    monkeypatch.setattr(edgeradar.train, "train", _no_training)
+    again = _run(out)
+    assert again["cells_cached"] == again["cells"] == 2
+    assert {p: p.stat().st_mtime_ns for p in cells} == before
+    assert again["rows"][0]["bev_ap"] == first["rows"][0]["bev_ap"]
+
+
+@pytest.mark.slow
+def test_an_interrupted_cell_resumes_at_its_stage(tiny, monkeypatch):
+    out, first = tiny
+    folder = next(p.parent for p in (out / "cells").glob(f"*/{CELL_FILE}") if "seed1" in p.parent.name)
+    (folder / CELL_FILE).unlink()  # killed after evaluating: the checkpoint and eval.json are there
+    monkeypatch.setattr(edgeradar.train, "train", _no_training)
+    again = _run(out)
+    assert again["cells_cached"] == 1
+    assert (folder / CELL_FILE).is_file()
+    assert again["rows"][0]["per_seed"][1]["bev_ap"] == first["rows"][0]["per_seed"][1]["bev_ap"]
+
+
+@pytest.mark.slow
+def test_map_cells_gets_picklable_work_in_order(tiny):
+    out, _ = tiny
+    seen = []
+
+    def recording_map(fn, items, progress):
+        pickle.dumps(fn)
+        seen.extend(items)
+        return sequential_map(fn, items, progress)
+
+    result = _run(out, map_cells=recording_map)
+    assert [(s.model, s.seed, s.measure) for s in seen] == [("pointpillars", 0, True), ("pointpillars", 1, False)]
+    assert isinstance(seen[0].__class__, type) and run_cell.__module__ == "edgeradar.experiment.cells"
+    assert isinstance(functools.partial(run_cell, work_dir=out), functools.partial)
+    assert result["cells_cached"] == 2
+
+
+@pytest.mark.slow
+def test_another_experiments_folder_is_refused(tiny):
+    out, _ = tiny
+    with pytest.raises(OutputError, match="holds another experiment"):
+        run_experiment("points", out, seeds=[0], sizes=RunSizes(train_sequences=4), models=["pointpillars"],
+                       preprocess=["none"])
+
+
+def test_a_folder_that_is_not_an_experiment_is_refused(tmp_path):
+    (tmp_path / "x").mkdir()
+    with pytest.raises(OutputError, match="not an experiment folder"):
+        run_experiment("points", tmp_path / "x", seeds=[0], sizes=TINY)
+
+
+def test_user_data_needs_a_train_and_a_test_split(tmp_path):
+    (tmp_path / "mine" / "train").mkdir(parents=True)
+    with pytest.raises(FormatError, match=r"no test/ folder; --data expects .*mine/train and .*mine/test"):
+        run_experiment("points", tmp_path / "exp", data=tmp_path / "mine", seeds=[0], sizes=TINY)
+    assert not (tmp_path / "exp").exists()
+
+
+def test_user_data_of_the_wrong_kind_is_refused(tmp_path):
+    for split in ("train", "test"):
+        (tmp_path / "mine" / split / "1" / "info_label").mkdir(parents=True)  # K-Radar layout
+    with pytest.raises(FormatError, match="the points experiment needs an edgeradar point dataset"):
+        run_experiment("points", tmp_path / "exp", data=tmp_path / "mine", seeds=[0], sizes=TINY)

@@ -1,0 +1,55 @@
+"""The tables as data, row selection and its errors, the cell spec's hash."""
+
+import dataclasses
+import pickle
+
+import pytest
+
+from edgeradar.errors import ConfigError
+from edgeradar.experiment import QUICK_SIZES, RunSizes
+from edgeradar.experiment.spec import CellSpec, table_rows
+
+
+def test_the_tables_have_the_papers_rows():
+    assert len(table_rows("tensor")) == 9
+    points = table_rows("points")
+    assert len(points) == 15 and ("mfnet", "none") not in points and points[-1] == ("mfnet", "mfkde")
+
+
+def test_rows_can_be_narrowed_by_model_and_preprocessing():
+    assert table_rows("points", ["mfnet"], ["mfkde", "align"]) == [("mfnet", "align"), ("mfnet", "mfkde")]
+
+
+@pytest.mark.parametrize("table, models, methods, message", [
+    ("tensor", ["pointnet"], None, "unknown model 'pointnet'; expected one of"),
+    ("tensor", ["pointpillars"], None, "model 'pointpillars' is not in the paper's tensor table"),
+    ("points", None, ["p3dp"], "unknown point preprocessing method 'p3dp'"),
+    ("lidar", None, None, "unknown experiment table 'lidar'"),
+])
+def test_unknown_names_are_refused_by_name(table, models, methods, message):
+    with pytest.raises(ConfigError, match=message):
+        table_rows(table, models, methods)
+
+
+def _spec(**changes):
+    spec = CellSpec.build("points", "pointpillars", "mfkde", 0, QUICK_SIZES["points"], "/d/train", "/d/test", "abc")
+    return dataclasses.replace(spec, **changes)
+
+
+def test_the_hash_names_everything_the_cell_depends_on():
+    base = _spec()
+    assert base.config_hash() == _spec().config_hash()
+    for change in ({"seed": 1}, {"epochs": 9}, {"data_fingerprint": "abd"}, {"measure": False},
+                   {"model_config_json": "null"}):
+        assert _spec(**change).config_hash() != base.config_hash(), change
+    assert base.folder_name().startswith("points-pointpillars-mfkde-seed0-")
+
+
+def test_a_spec_pickles_for_other_processes():
+    spec = _spec()
+    assert pickle.loads(pickle.dumps(spec)) == spec
+
+
+def test_run_sizes_are_validated():
+    with pytest.raises(ConfigError, match="epochs"):
+        RunSizes(epochs=0)
