@@ -23,7 +23,7 @@ from typing import Callable, Sequence
 
 from .. import __version__
 from .._io import check_output, write_json, write_text
-from ..errors import OutputError
+from ..errors import EdgeRadarError, OutputError
 from ..profile.run import FIELD_UNITS
 from .aggregate import aggregate_rows
 from .cells import FPS_BASIS, run_cell
@@ -110,6 +110,10 @@ def run_experiment(table: str, out: str | Path, *, seeds: Sequence[int] = (0, 1,
     specs = [CellSpec.build(table, m, p, seed, sizes, train, test, fingerprints[p], measure=seed == seeds[0])
              for seed in seeds for m, p in rows]  # seed-major: the first seed's table is complete first
     cells = map_cells(functools.partial(run_cell, work_dir=out), specs, progress)
+    failed = [f"{spec} ({cell})" for spec, cell in zip(specs, cells) if not isinstance(cell, dict)]
+    if failed:  # a pool map puts a failure in the item's place; finished cells stay cached for the rerun
+        raise EdgeRadarError(f"experiment: {len(failed)} of {len(cells)} cells failed: {'; '.join(failed)}; the "
+                             f"others are kept in {out}, rerun to retry these")
     aggregated = aggregate_rows(cells, rows)
     result = {"table": table, "seeds": list(seeds), "rows": aggregated, "fps_basis": FPS_BASIS,
               "units": {**FIELD_UNITS, "spread": "sample standard deviation across seeds (null with one seed)"},

@@ -95,10 +95,11 @@ QUICK_SIZES = {
     "tensor": RunSizes(train_frames_per_sequence=2, test_frames_per_sequence=2, epochs=4, bench_frames=2),
     "points": RunSizes(train_frames_per_sequence=3, test_frames_per_sequence=2, epochs=4, bench_frames=2),
 }
-# the full run (three seeds); sized from measured per-cell cost to finish in about 45 minutes here
+# the full run (three seeds); sized from the quick run's measured per-cell cost (docs/experiments.md) to finish in
+# about 45 minutes here with the two tables running side by side
 FULL_SIZES = {
-    "tensor": RunSizes(train_frames_per_sequence=4, test_frames_per_sequence=3, epochs=6, bench_frames=3),
-    "points": RunSizes(train_frames_per_sequence=5, test_frames_per_sequence=3, epochs=6, bench_frames=3),
+    "tensor": RunSizes(train_frames_per_sequence=6, test_frames_per_sequence=4, epochs=8, bench_frames=3),
+    "points": RunSizes(train_frames_per_sequence=10, test_frames_per_sequence=6, epochs=5, bench_frames=3),
 }
 FULL_SEEDS = 3
 QUICK_SEEDS = 1

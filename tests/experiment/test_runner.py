@@ -8,7 +8,7 @@ import pytest
 
 import edgeradar.train
 from edgeradar._io import strict_json
-from edgeradar.errors import FormatError, OutputError
+from edgeradar.errors import EdgeRadarError, FormatError, OutputError
 from edgeradar.experiment import RunSizes, run_experiment
 from edgeradar.experiment.cells import CELL_FILE, run_cell
 from edgeradar.experiment.runner import ROWS_FILE, TABLE_FILE, sequential_map
@@ -123,3 +123,14 @@ def test_user_data_of_the_wrong_kind_is_refused(tmp_path):
         (tmp_path / "mine" / split / "1" / "info_label").mkdir(parents=True)  # K-Radar layout
     with pytest.raises(FormatError, match="the points experiment needs an edgeradar point dataset"):
         run_experiment("points", tmp_path / "exp", data=tmp_path / "mine", seeds=[0], sizes=TINY)
+
+
+@pytest.mark.slow
+def test_failed_cells_are_named_and_the_others_kept(tiny):
+    out, _ = tiny
+
+    def failing_map(fn, items, progress):
+        return [fn(items[0]), RuntimeError("worker killed")]
+
+    with pytest.raises(EdgeRadarError, match=r"1 of 2 cells failed: pointpillars \+ none, seed 1 \(worker killed\)"):
+        _run(out, map_cells=failing_map)
