@@ -5,7 +5,7 @@ the plotted coordinates of a point ``(x, y)`` are ``(y, x)`` on an inverted hori
 
 ``record``: every plotting function takes an optional dict and fills it, after drawing,
 with what its axes hold (:func:`record_axes`: each panel's title and x label, scatter offsets with their
-labels, polygons, lines and texts), read back from the matplotlib artists, so a test can
+labels, polygons, lines, texts and annotations with the point they label), read back from the matplotlib artists, so a test can
 assert that the points, boxes and rows it gave are the ones drawn.
 """
 
@@ -80,6 +80,7 @@ def record_axes(fig) -> dict:
     """What each panel of ``fig`` shows, read back from its artists (see the module docstring)."""
     from matplotlib.collections import PathCollection
     from matplotlib.patches import Polygon
+    from matplotlib.text import Annotation
 
     panels = []
     for ax in fig.axes:
@@ -96,5 +97,7 @@ def record_axes(fig) -> dict:
             "lines": [{"label": ln.get_label(), "x": np.asarray(ln.get_xdata(), dtype=np.float64),
                        "y": np.asarray(ln.get_ydata(), dtype=np.float64)} for ln in ax.lines],
             "texts": [t.get_text() for t in ax.texts],
+            "annotations": [{"text": t.get_text(), "xy": tuple(float(v) for v in t.xy)}
+                            for t in ax.texts if isinstance(t, Annotation)],
         })
     return {"panels": panels}

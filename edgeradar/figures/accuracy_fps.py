@@ -3,7 +3,7 @@
 Rows are those of ``edgeradar experiment``'s result (``rows.json``): ``model``, ``preprocess``,
 ``bev_ap`` (percent), ``fps``, ``ens``, ``spread`` (std across seeds, drawn as error bars where
 known) and ``fps_basis`` (where the FPS was measured; the x axis says it). One colour per
-preprocessing method, one marker per model, each point labelled with its ENS. The budget lines
+preprocessing method, one marker per model, each point labelled with its ENS value. The budget lines
 are the targets' screening rules (``[budget] min_fps`` and ``min_bev_ap`` of
 ``profiles/<target>.toml``, read with :func:`edgeradar.profile.load_target`). A row without an
 FPS or a BEV AP cannot be placed: it is named in the figure, not dropped silently.
@@ -61,49 +61,64 @@ def _budget_lines(budgets: list) -> dict[tuple[str, float], list[str]]:
     return lines
 
 
+def _legend(ax, colours: dict[str, str], markers: dict[str, str]) -> None:
+    """Colour = preprocessing, marker = model (two short lists, not one entry per row), then the budget lines."""
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], ls="none", marker="o", color=c, label=m) for m, c in colours.items()]
+    handles += [Line2D([], [], ls="none", marker=k, color="0.35", label=m) for m, k in markers.items()]
+    handles += [ln for ln in ax.lines if "budget" in ln.get_label()]
+    ax.legend(handles=handles, fontsize=7, title="colour: preprocessing\nmarker: model", title_fontsize=7,
+              loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+
+
+def _draw_budgets(ax, budgets: list) -> None:
+    for i, ((kind, value), names) in enumerate(_budget_lines(budgets).items()):
+        draw = ax.axvline if kind == "fps" else ax.axhline
+        draw(value, color="tab:red" if kind == "fps" else "tab:purple", ls=BUDGET_STYLES[i % 2], lw=1,
+             label=f"{', '.join(names)} budget: " + (f"FPS >= {value:g}" if kind == "fps" else f"BEV AP >= {value:g} %"))
+
+
+def _log_fps_axis(ax, fps: list[float], label: str) -> None:
+    from matplotlib.ticker import FuncFormatter
+
+    ax.set_xscale("log")
+    if fps and min(fps) > 0:
+        ax.set_xlim(min(fps) / 1.5, max(fps) * 1.5)
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(FuncFormatter(_minor_label))
+    ax.set_xlabel(label)
+
+
 def plot_accuracy_fps(rows: list[dict], path: str | Path, *, targets: tuple[str, ...] = BUDGET_TARGETS,
                       title: str = "", record: dict | None = None) -> Path:
-    """One point per row at (fps, bev_ap), labelled ``model + preprocess, ENS``; one budget pair per target."""
-    models = list(dict.fromkeys(str(r.get("model")) for r in rows))
-    methods = list(dict.fromkeys(str(r.get("preprocess")) for r in rows))
+    """One point per row at (fps, bev_ap), labelled with its ENS; colour by preprocess, marker by model."""
+    colours = {m: f"C{i % 10}" for i, m in enumerate(dict.fromkeys(str(r.get("preprocess")) for r in rows))}
+    markers = {m: MARKERS[i % len(MARKERS)] for i, m in enumerate(dict.fromkeys(str(r.get("model")) for r in rows))}
     budgets = [load_target(t) for t in targets]
-    with canvas(path, 1, (7.5, 5.0), record) as (fig, (ax,)):
-        from matplotlib.ticker import FuncFormatter  # after canvas() chose the Agg backend
-
-        colours = {m: f"C{i % 10}" for i, m in enumerate(methods)}
+    with canvas(path, 1, (8.5, 5.0), record) as (fig, (ax,)):
         unplaced, placed_fps = [], []
         for r in rows:
-            fps, ap = _number(r, "fps"), _number(r, "bev_ap")
+            fps, ap, ens = _number(r, "fps"), _number(r, "bev_ap"), _number(r, "ens")
             name = f"{r.get('model')} + {r.get('preprocess')}"
             if fps is None or ap is None or fps <= 0:
                 unplaced.append(f"{name} ({', '.join(k for k in PLACED if _number(r, k) is None) or 'fps <= 0'})")
                 continue
             placed_fps.append(fps)
-            ax.errorbar([fps], [ap], xerr=_spread(r, "fps"), yerr=_spread(r, "bev_ap"), fmt="none",
-                        ecolor=colours[str(r.get("preprocess"))], alpha=0.5, lw=1)
-            ax.scatter([fps], [ap], s=45, color=colours[str(r.get("preprocess"))],
-                       marker=MARKERS[models.index(str(r.get("model"))) % len(MARKERS)], label=name, zorder=3)
-            ens = _number(r, "ens")
-            ax.annotate(f"{name}\nENS {ens:.1f}" if ens is not None else f"{name}\nENS null", (fps, ap),
-                        fontsize=6.5, xytext=(4, 3), textcoords="offset points")
-        for i, ((kind, value), names) in enumerate(_budget_lines(budgets).items()):
-            draw = ax.axvline if kind == "fps" else ax.axhline
-            draw(value, color="tab:red" if kind == "fps" else "tab:purple", ls=BUDGET_STYLES[i % 2], lw=1,
-                 label=f"{', '.join(names)} budget: " + (f"FPS >= {value:g}" if kind == "fps" else
-                                                         f"BEV AP >= {value:g} %"))
+            colour = colours[str(r.get("preprocess"))]
+            ax.errorbar([fps], [ap], xerr=_spread(r, "fps"), yerr=_spread(r, "bev_ap"), fmt="none", ecolor=colour,
+                        alpha=0.5, lw=1)
+            ax.scatter([fps], [ap], s=45, color=colour, marker=markers[str(r.get("model"))], label=name, zorder=3)
+            ax.annotate("null" if ens is None else f"{ens:.1f}", (fps, ap), fontsize=6.5, xytext=(4, 3),
+                        textcoords="offset points")
+        _draw_budgets(ax, budgets)
         if unplaced:
             ax.text(0.01, 0.01, "not placed (no value): " + "; ".join(unplaced), transform=ax.transAxes,
                     fontsize=6.5, va="bottom", wrap=True)
-        ax.set_xscale("log")
-        xs = placed_fps + [t.budget.min_fps for t in budgets]
-        if xs and min(xs) > 0:
-            ax.set_xlim(min(xs) / 2, max(xs) * 3)  # room for the labels
-        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-        ax.xaxis.set_minor_formatter(FuncFormatter(_minor_label))
-        ax.set_xlabel(_fps_label(rows))
+        _log_fps_axis(ax, placed_fps + [t.budget.min_fps for t in budgets], _fps_label(rows))
         ax.set_ylabel("BEV AP (%)")
         ax.set_ylim(0, 100)
         ax.grid(alpha=0.3, which="both")
         ax.set_title(title or "BEV AP versus FPS; labels: ENS (NetScore's units)", fontsize=9)
-        ax.legend(fontsize=6.5, loc="upper right", ncol=2)
+        _legend(ax, colours, markers)
     return Path(path)

@@ -117,7 +117,8 @@ def test_accuracy_fps_places_every_row_with_its_ens_and_both_budgets(tmp_path):
     (panel,) = record["panels"]
     placed = {s["label"]: s["offsets"][0].tolist() for s in panel["scatter"]}
     assert placed == {"rtnh + p3dp": [4.2, 41.5], "rtnh + cfar": [6.1, 33.0], "radarpillars + p3dp": [21.0, 47.25]}
-    assert "radarpillars + p3dp\nENS 51.0" in panel["texts"]
+    labels = {a["xy"]: a["text"] for a in panel["annotations"]}
+    assert labels == {(4.2, 41.5): "23.4", (6.1, 33.0): "17.9", (21.0, 47.25): "51.0"}
     assert any("not placed" in t and "radarpillars + percentile (bev_ap)" in t for t in panel["texts"])
     for name in ("rtx3090", "cpu-here"):
         budget = load_target(name).budget
