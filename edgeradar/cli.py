@@ -732,6 +732,56 @@ def demo(
         if "ms_per_frame" in step:
             console.print(f"{step['frames']} frames, {step['detections']} detections, "
                           f"{step['ms_per_frame']:.1f} ms per frame (median)")
+        if "targets" in step:
+            _print_demo_profile(step)
+        if "available" in step:
+            _print_demo_c(step)
+    _print_demo_epilogue(report)
+
+
+def _print_demo_profile(step: dict) -> None:
+    acc = step["accuracy"] or {}
+    console.print(f"accuracy of the bundle ({step['eval']}, its training frames): BEV AP {_num(acc.get('bev_ap'))}, "
+                  f"3D AP {_num(acc.get('ap_3d'))}, AP adverse {_num(acc.get('ap_adverse'))}, NDS "
+                  f"{_num(acc.get('nds'), '{:.3f}')}", highlight=False)
+    table = Table()
+    for col in ("target", "FPS", "params (M)", "MACs pre / det (G)", "ENS", "screen"):
+        table.add_column(col, justify="right")
+    for name, t in step["targets"].items():
+        table.add_row(f"{name} ({t['latency']})", _num(t["fps"], "{:.1f}"), f"{t['params'] / 1e6:.3f}",
+                      f"{t['macs_preprocess'] / 1e9:.5f} / {t['macs'] / 1e9:.3f}", _num(t["ens"]),
+                      t["screen"] + (", recommended" if t["recommended"] else ""))
+    console.print(table)
+    for name, t in step["targets"].items():
+        console.print(f"{name}: FPS {t['fps_basis']}; {t['json']}, {t['html']}", highlight=False, markup=False)
+    console.print("ENS units: " + "; ".join(f"{k} {v}" for k, v in step["ens_units"].items()), highlight=False,
+                  markup=False)
+
+
+def _print_demo_c(step: dict) -> None:
+    if not step["available"]:
+        console.print(f"C runtime not run: {step['reason']}. Build it with `{step['build']}` and rerun the demo.",
+                      highlight=False, markup=False)
+        return
+    console.print(f"{step['library']} (version {step['version']}): {step['frames_with_the_same_box_count']} of "
+                  f"{step['frames']} frames with the Python runtime's box count; largest box difference "
+                  f"{_num(step['max_abs_box_difference'], '{:.2e}')}", highlight=False)
+
+
+def _print_demo_epilogue(report: dict) -> None:
+    console.rule("next: your own data")
+    for n, c in enumerate(report["next"], 1):
+        console.print(f"{n}. {c['command']}\n   {c['what']}", highlight=False, markup=False)
+    console.rule("what the demo wrote")
+    for what, path in report["artefacts"].items():
+        console.print(f"{what}: {path}", highlight=False, markup=False)
+    console.rule("what the numbers mean")
+    for what, meaning in report["numbers"].items():
+        console.print(f"{what}: {meaning}", highlight=False, markup=False)
+
+
+def _num(value, fmt: str = "{:.2f}") -> str:
+    return "null" if value is None else fmt.format(value)
 
 
 INTERRUPTED = 130  # 128 + SIGINT, what shells report for Ctrl-C

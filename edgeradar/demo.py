@@ -11,7 +11,17 @@ Steps (each capability adds its own):
    benchmark), evaluate it on the same frames (training data: the numbers show the
    pipeline works, not how well it generalises);
 5. export it to an ONNX bundle with the torch-vs-onnxruntime parity check;
-6. run the bundle through the standalone runtime on one sequence.
+6. run the bundle through the standalone runtime on one sequence;
+7. evaluate the bundle through the runtime and profile it against ``rtx3090`` (roofline
+   estimate) and ``cpu-here`` (measured here): parameters, MACs, FPS, ENS, screening
+   (``profile-<target>.json`` and ``.html``);
+8. run the same sequence through the C library (``runtime/build/libedgeradar.so`` via
+   ``edgeradar_runtime.clib``) and compare its boxes with the Python runtime's; when the library
+   is not built, say so and how to build it.
+
+The report ends with what a user does next (:data:`NEXT_COMMANDS`: the commands that take the
+toolkit to their own data), every artefact's path and what each number means
+(:data:`NUMBER_MEANINGS`).
 """
 
 from __future__ import annotations
@@ -22,10 +32,42 @@ from typing import Callable
 
 import numpy as np
 
+from ._io import write_json, write_text
 from .data import KRadarDataset, point_sequences
 from .sim import simulate_points_dataset, simulate_tensor_dataset
 
 DEMO_MODEL = {"pfn_channels": 32, "channels": [32, 64, 64], "layers": [1, 2, 2], "upsample_channels": 32}
+PROFILE_TARGETS = ("rtx3090", "cpu-here")  # a desktop GPU (the paper's) estimated, and this machine measured
+BUILD_C = "make -C runtime PYTHON=$PWD/.venv/bin/python"
+BUNDLE_EVAL = "eval_pointpillars_mfkde_bundle.json"
+
+NEXT_COMMANDS = (  # the toolkit on your own data: DATA in K-Radar layout, edgeradar point sequences or View-of-Delft
+    {"command": "edgeradar train MY_TRAIN --model radarpillars --preprocess mfkde --epochs 30 --out my_model.pt",
+     "what": "train a detector on your data (tensors: --preprocess p3dp|percentile|cfar; points: none|align|"
+             "doppdrive|mfkde)"},
+    {"command": "edgeradar eval my_model.pt MY_TEST --json > my_eval.json",
+     "what": "BEV AP, 3D AP, NDS and AP per weather on frames it did not train on"},
+    {"command": "edgeradar export my_model.pt --out my_bundle",
+     "what": "the ONNX bundle, with the torch-vs-onnxruntime parity check"},
+    {"command": "edgeradar profile my_bundle --target rtx3090 --eval my_eval.json --report my_profile.html",
+     "what": "parameters, MACs, FPS, ENS and the screening for your vehicle computer (--target a profiles/*.toml)"},
+)
+
+NUMBER_MEANINGS = {
+    "points / frame": "points a tensor method keeps per frame (the detector's input size)",
+    "within 1 m of a road user": "share of those points within 1 m of a labelled box: object returns",
+    "> 2 m from all": "share farther than 2 m from every box: clutter, sidelobes, noise",
+    "bev_ap, ap_3d": "average precision in percent (0-100), IoU 0.3, bird's-eye view and 3D boxes",
+    "ap_adverse": "BEV AP on the adverse-weather sequences only",
+    "nds": "nuScenes detection score, 0-1: mAP with the translation, scale, orientation, velocity and attribute "
+           "errors of the matched boxes (as nuscenes-devkit)",
+    "fps": "frames per second of preprocessing + detector (+ decoding where measured); the basis says where",
+    "params, macs": "detector weights (count) and multiply-accumulates per frame (1 MAC = 2 FLOPs)",
+    "ens": "the paper's Embedded & NetScore, in NetScore's units (docs/profile.md); higher is better",
+    "screen": "pass or fail of the target's budget rules (profiles/<target>.toml [budget])",
+    "max_abs_box_difference": "largest difference between the C and the Python runtime's box values",
+    "parity max_abs": "largest difference between torch and onnxruntime outputs of the exported graphs",
+}
 
 
 @contextlib.contextmanager
@@ -124,15 +166,89 @@ def run_demo(out: str | Path, seed: int = 0, force: bool = True,
                             "parity": {k: em["parity"][k] for k in ("frames", "max_abs", "max_rel", "allclose",
                                                                      "boxes_equal", "ok")}})
 
+    report["steps"] += deploy_steps(out, bundle, points_dir, bar)
+    report["next"] = list(NEXT_COMMANDS)
+    report["artefacts"] = {
+        "tensor dataset": str(tensor_dir), "point dataset": str(points_dir), "MF-KDE points": str(out / "points_mfkde"),
+        "preprocessing cache": str(out / "cache"), "checkpoint": str(ckpt), "bundle": str(bundle),
+        "bundle evaluation": str(out / BUNDLE_EVAL),
+        **{f"profile {t} ({kind})": str(out / f"profile-{t}.{kind}") for t in PROFILE_TARGETS for kind in ("json", "html")},
+    }
+    report["numbers"] = dict(NUMBER_MEANINGS)
+    return report
+
+
+def deploy_steps(out: Path, bundle: Path, points_dir: Path, bar=_null_bar) -> list[dict]:
+    """Steps 6-8 on an exported point bundle: the Python runtime, the profile, the C runtime."""
     from edgeradar_runtime import Pipeline
 
-    pipe = Pipeline(bundle)
+    from .eval.bundle_eval import evaluate_bundle
+
     seq = point_sequences(points_dir)[0]
-    ms, n_det = [], 0
-    for frame in seq.frames:
-        det = pipe.push(frame.points(), frame.pose, frame.timestamp)
-        ms.append(sum(det.milliseconds.values()))
-        n_det += len(det)
-    report["steps"].append({"step": "runtime (numpy + onnxruntime) on one sequence", "frames": len(ms),
-                            "detections": n_det, "ms_per_frame": float(np.median(ms[1:] if len(ms) > 1 else ms))})
-    return report
+    frames = [(frame.points(), frame.pose, frame.timestamp) for frame in seq.frames]
+    python_dets = _push_all(Pipeline(bundle), frames)
+    steps = [{"step": "runtime (numpy + onnxruntime) on one sequence", "frames": len(python_dets),
+              "detections": sum(len(d) for d in python_dets), "ms_per_frame": _median_ms(python_dets)}]
+    n_frames = sum(len(s.frames) for s in point_sequences(points_dir))
+    with bar("evaluate the bundle", n_frames) as adv:
+        write_json(out / BUNDLE_EVAL, evaluate_bundle(bundle, points_dir, progress=adv))
+    steps.append(_profile_step(out, bundle, out / BUNDLE_EVAL, bar))
+    steps.append(_c_runtime_step(bundle, frames, python_dets))
+    return steps
+
+
+def _push_all(pipe, frames: list) -> list:
+    """Detections of each frame, pushed in order into one pipeline (its frame history carries over)."""
+    return [pipe.push(*frame) for frame in frames]
+
+
+def _median_ms(dets) -> float:
+    """Median per-frame milliseconds (all stages), the first frame (warm-up) left out when there are others."""
+    ms = [sum(d.milliseconds.values()) for d in dets]
+    return float(np.median(ms[1:] if len(ms) > 1 else ms))
+
+
+def _profile_step(out: Path, bundle: Path, eval_path: Path, bar) -> dict:
+    """The bundle against each of :data:`PROFILE_TARGETS` (the profiler's library function, not its CLI)."""
+    from .profile import profile_candidates
+    from .profile.report import html_page
+
+    targets, result = {}, None
+    for name in PROFILE_TARGETS:
+        with bar(f"profile {name}", 3) as adv:
+            result = profile_candidates([bundle], name, evals=[eval_path], progress=adv)
+        write_json(out / f"profile-{name}.json", result)
+        write_text(out / f"profile-{name}.html", html_page(result))
+        (c,) = result["candidates"]
+        targets[name] = {"latency": result["target"]["latency"], "fps": c["fps"], "fps_basis": c["latency"]["basis"],
+                         "macs_preprocess": c["counts"]["frame"]["preprocess"]["macs"], "params": c["params"],
+                         "macs": c["macs"], "ens": c["ens"], "ens_reason": c["ens_reason"], "passed": c["passed"],
+                         "screen": _screen_line(c), "recommended": result["recommended"] == c["name"],
+                         "json": str(out / f"profile-{name}.json"), "html": str(out / f"profile-{name}.html")}
+    return {"step": f"profile against {' and '.join(PROFILE_TARGETS)}", "eval": str(eval_path),
+            "accuracy": result["candidates"][0]["accuracy"], "ens_units": result["units"]["ens"], "targets": targets}
+
+
+def _screen_line(candidate: dict) -> str:
+    """``pass``, ``fail: <the failed rules>`` or ``undecided: <the unchecked ones>``."""
+    failed = [r["reason"] for r in candidate["rules"] if r["passed"] is False]
+    unknown = [r["reason"] for r in candidate["rules"] if r["passed"] is None]
+    return "fail: " + "; ".join(failed) if failed else ("undecided: " + "; ".join(unknown) if unknown else "pass")
+
+
+def _c_runtime_step(bundle: Path, frames: list, python_dets: list) -> dict:
+    """The sequence through the C library; its boxes against the Python runtime's, frame by frame."""
+    from edgeradar_runtime import clib
+
+    step = {"step": "C runtime (libedgeradar.so) on the same sequence", "library": str(clib.library_path())}
+    if not clib.available():
+        return {**step, "available": False, "reason": clib.unavailable_reason(), "build": BUILD_C}
+    with clib.CPipeline(bundle) as cpipe:
+        c_dets = _push_all(cpipe, frames)
+    same = [len(c) == len(p) for c, p in zip(c_dets, python_dets)]
+    diffs = [float(np.abs(np.column_stack([c.boxes, c.scores]) - np.column_stack([p.boxes, p.scores])).max(initial=0))
+             for c, p, ok in zip(c_dets, python_dets, same) if ok]
+    return {**step, "available": True, "version": clib.version(), "frames": len(c_dets),
+            "detections": sum(len(d) for d in c_dets), "ms_per_frame": _median_ms(c_dets),
+            "frames_with_the_same_box_count": int(sum(same)),
+            "max_abs_box_difference": max(diffs) if diffs else None}

@@ -1,6 +1,7 @@
 """The CLI parses and prints; errors are one line with exit status 2."""
 
 import json
+from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
@@ -17,7 +18,7 @@ def _run(*args):
 
 
 @pytest.mark.parametrize("args", [[], ["simulate"], ["simulate", "tensor"], ["simulate", "points"], ["bench"],
-                                  ["demo"]])
+                                  ["demo"], ["figures"]])
 def test_every_command_has_help(args):
     result = runner.invoke(app, args + ["--help"])
     assert result.exit_code == 0
@@ -78,3 +79,23 @@ def test_demo_json(tmp_path):
     assert shares["objects"] > 0 and shares["static clutter"] > 0 and shares["noise"] > 0
     assert abs(sum(shares.values()) - 1) < 1e-3
     assert steps["simulate point-cloud dataset"]["points_per_frame"]["mean"] > 50
+    json.loads(result.output, parse_constant=lambda c: pytest.fail(f"{c} in --json"))  # strict JSON
+    profile = steps["profile against rtx3090 and cpu-here"]
+    assert set(profile["targets"]) == {"rtx3090", "cpu-here"}
+    assert profile["targets"]["rtx3090"]["latency"] == "estimate" and profile["targets"]["cpu-here"]["latency"] == "measure"
+    for t in profile["targets"].values():
+        assert t["fps"] > 0 and t["params"] > 0 and t["macs"] > 0 and t["ens"] is not None
+        assert json.loads(Path(t["json"]).read_text())["candidates"][0]["fps"] == t["fps"]
+    c_step = steps["C runtime (libedgeradar.so) on the same sequence"]
+    from edgeradar_runtime import clib
+
+    assert c_step["available"] == clib.available()
+    if c_step["available"]:  # the C library gives the Python runtime's boxes
+        assert c_step["frames_with_the_same_box_count"] == c_step["frames"] == 10 and c_step["detections"] > 0
+        assert c_step["max_abs_box_difference"] < 1e-3
+    else:
+        assert "make -C runtime" in c_step["build"]
+    assert len(report["next"]) == 4 and all(c["command"].startswith("edgeradar ") for c in report["next"])
+    missing = [p for p in report["artefacts"].values() if not Path(p).exists()]
+    assert not missing
+    assert {"bev_ap, ap_3d", "ens", "fps"} <= set(report["numbers"])
