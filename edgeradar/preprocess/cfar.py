@@ -29,7 +29,8 @@ from .._config import Interval, Triple, ValidatedConfig
 from ..errors import ConfigError
 from .p3dp import DENSITY_CONFIG, p3dp_density
 from .tensor_input import TENSOR_KIND
-from .tensor_common import CellGeometry, SeparableFilter3d, TensorFront, TensorGrid, crop_bins, points_from_indices
+from .tensor_common import (ROI_TILE_BINS, CellGeometry, RoiFilterDifference, TensorFront, TensorGrid,
+                            points_from_indices, take)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,30 +102,29 @@ def _box_kernel(half: int) -> np.ndarray:
 
 
 class CFARModule(torch.nn.Module):
-    """Torch graph of :func:`cfar_reference`; returns (points, invalid)."""
+    """Torch graph of :func:`cfar_reference`; returns (points, invalid).
+
+    The box sums are computed at the ROI cells only (:class:`~.tensor_common.RoiFilterDifference`:
+    outer box minus guard box, the training cells' sum), the only cells that can be detected.
+    """
 
     def __init__(self, grid: TensorGrid, config: CFARConfig, input_kind: str = TENSOR_KIND, with_density: bool = False):
         super().__init__()
         self.front = TensorFront(grid.axes, input_kind)
         self.geometry = CellGeometry(grid)
         outer = [g + t for g, t in zip(config.guard_cells, config.train_cells)]
-        self.crop = crop_bins(grid, max(outer[0], DENSITY_CONFIG.density_radius if with_density else 0))
-        shape = (self.crop,) + tuple(grid.cells_shape[1:])
-        self.boxes = SeparableFilter3d([tuple(_box_kernel(h) for h in outer),
-                                        tuple(_box_kernel(h) for h in config.guard_cells)], shape)
+        self.boxes = RoiFilterDifference([tuple(_box_kernel(h) for h in outer),
+                                          tuple(_box_kernel(h) for h in config.guard_cells)], grid, ROI_TILE_BINS)
         self.scale = config.alpha / config.training_cell_count
-        self.density = DENSITY_CONFIG.density_module(shape) if with_density else None
-        cropped = grid.roi_mask[:self.crop]
-        self.register_buffer("roi_mask", torch.as_tensor(cropped.reshape(-1)))
-        self.register_buffer("range_sq", torch.as_tensor(grid.range_m[:self.crop, None, None] ** 2, dtype=torch.float32))
+        self.density = DENSITY_CONFIG.density_module(grid) if with_density else None
+        self.register_buffer("roi_index", torch.as_tensor(grid.roi_index))
 
     def forward(self, x: torch.Tensor):
         power = self.front.power(x)
-        pc = power[:self.crop]
-        threshold = (self.boxes.channel(pc, 0) - self.boxes.channel(pc, 1)) * self.scale
-        detect = (pc > threshold).reshape(-1) & self.roi_mask
-        flat = torch.nonzero(detect).reshape(-1)
+        threshold = take(self.boxes(power), self.boxes.roi_pos) * self.scale
+        pos = torch.nonzero(take(power.reshape(-1), self.roi_index) > threshold).reshape(-1)  # ROI positions
+        flat = take(self.roi_index, pos)
         cols = self.front.columns(x, power, flat, self.geometry)
         if self.density is not None:
-            cols.append(self.density.at(pc * self.range_sq, flat).unsqueeze(1))
+            cols.append(self.density.at(power, pos).unsqueeze(1))
         return torch.cat(cols, dim=1), self.front.invalid(x, power)

@@ -32,8 +32,8 @@ import torch
 from .._config import Interval, Options, ValidatedConfig, positive
 from ..errors import ConfigError, InputError
 from .tensor_input import TENSOR_KIND
-from .tensor_common import (DENSITY_DOMAINS, CellGeometry, DogDensity, TensorFront, TensorGrid, crop_bins,
-                            dog_density, points_from_indices, range_normalize, top_k)
+from .tensor_common import (DENSITY_DOMAINS, CellGeometry, DogDensity, TensorFront, TensorGrid, dog_density,
+                             points_from_indices, range_normalize, take, top_k)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -84,14 +84,9 @@ class P3DPConfig(ValidatedConfig):
             raise InputError(f"p3dp: k_percent {self.k_percent} and keep {self.keep} of {grid.roi_count} ROI cells "
                              f"keep {keep} points; raise --k-percent or --keep")
 
-    @property
-    def density_radius(self) -> int:
-        """Cells stage 4 reads on each side of a cell."""
-        return DogDensity.radius_of(self.sigma1_cells, self.sigma2_cells)
-
-    def density_module(self, shape: tuple[int, int, int]) -> DogDensity:
-        """The torch form of stage 4 with these sigmas and domain, on a (R, A, E) grid of ``shape``."""
-        return DogDensity(self.sigma1_cells, self.sigma2_cells, self.domain, shape)
+    def density_module(self, grid: TensorGrid) -> DogDensity:
+        """The torch form of stage 4 with these sigmas and domain, at the ROI cells of ``grid``."""
+        return DogDensity(self.sigma1_cells, self.sigma2_cells, self.domain, grid)
 
 
 DENSITY_CONFIG = P3DPConfig()  # the density column other methods append is P3DP's, with its defaults
@@ -117,31 +112,32 @@ def p3dp_reference(cube: np.ndarray, grid: TensorGrid, config: P3DPConfig, with_
 class P3DPModule(torch.nn.Module):
     """Torch graph of :func:`p3dp_reference`; returns (points, invalid).
 
-    Computed on the range bins ROI cells and their DoG neighbourhoods need
-    (:func:`~.tensor_common.crop_bins`): the same result at every ROI cell, fewer cells.
+    Every ranking works on positions in the ROI list (``grid.roi_index``, ascending): the
+    density is computed at the ROI cells only (:class:`~.tensor_common.DogDensity`), then
+    gathered at the candidates; the same result at every ROI cell, fewer cells.
     """
 
     def __init__(self, grid: TensorGrid, config: P3DPConfig, input_kind: str = TENSOR_KIND, with_density: bool = False):
         super().__init__()
         self.front = TensorFront(grid.axes, input_kind)
         self.geometry = CellGeometry(grid)
-        self.crop = crop_bins(grid, config.density_radius)
-        self.density = config.density_module((self.crop,) + tuple(grid.cells_shape[1:]))
+        self.density = config.density_module(grid)
         self.k = config.candidate_count(grid)
         self.keep = config.keep_count(grid)
         self.with_density = with_density
         self.register_buffer("roi_index", torch.as_tensor(grid.roi_index))
-        self.register_buffer("range_sq", torch.as_tensor(grid.range_m[:self.crop, None, None] ** 2, dtype=torch.float32))
+        self.register_buffer("roi_range_sq", torch.as_tensor(grid.range_m[grid.roi_index // int(np.prod(
+            grid.cells_shape[1:]))] ** 2, dtype=torch.float32))
 
     def forward(self, x: torch.Tensor):
         power = self.front.power(x)
-        p_norm = power[:self.crop] * self.range_sq                                   # eq. (2)
-        _, cand = torch.topk(p_norm.reshape(-1)[self.roi_index], self.k, sorted=False)
-        cand_flat = self.roi_index[cand]
-        abs_dog = self.density.abs_dog(p_norm).reshape(-1)                           # -density
-        _, kept = torch.topk(abs_dog[cand_flat], self.keep, sorted=False)           # lowest density
-        flat = torch.sort(cand_flat[kept]).values
+        p_norm_roi = take(power.reshape(-1), self.roi_index) * self.roi_range_sq              # eq. (2) at ROI cells
+        _, cand = torch.topk(p_norm_roi, self.k, sorted=False)                          # ROI positions
+        abs_dog = self.density.abs_at(power, cand)                                      # -density
+        _, kept = torch.topk(abs_dog, self.keep, sorted=False)                          # lowest density
+        pos, order = torch.sort(take(cand, kept))
+        flat = take(self.roi_index, pos)
         cols = self.front.columns(x, power, flat, self.geometry)
         if self.with_density:
-            cols.append((-abs_dog[flat] * self.density.unit_scale).unsqueeze(1))
+            cols.append((-take(take(abs_dog, kept), order) * self.density.unit_scale).unsqueeze(1))
         return torch.cat(cols, dim=1), self.front.invalid(x, power)

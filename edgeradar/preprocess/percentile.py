@@ -18,7 +18,7 @@ from .._config import Interval, ValidatedConfig
 from ..errors import InputError
 from .p3dp import DENSITY_CONFIG, p3dp_density
 from .tensor_input import TENSOR_KIND
-from .tensor_common import CellGeometry, TensorFront, TensorGrid, crop_bins, points_from_indices, top_k
+from .tensor_common import CellGeometry, TensorFront, TensorGrid, points_from_indices, take, top_k
 
 
 @dataclasses.dataclass(frozen=True)
@@ -60,20 +60,14 @@ class PercentileModule(torch.nn.Module):
         self.geometry = CellGeometry(grid)
         self.k = grid.count_of(config.percent)
         self.register_buffer("roi_index", torch.as_tensor(grid.roi_index))
-        self.density = None
-        if with_density:
-            self.crop = crop_bins(grid, DENSITY_CONFIG.density_radius)
-            self.density = DENSITY_CONFIG.density_module((self.crop,) + tuple(grid.cells_shape[1:]))
-            self.register_buffer("range_sq", torch.as_tensor(grid.range_m[:self.crop, None, None] ** 2,
-                                                             dtype=torch.float32))
+        self.density = DENSITY_CONFIG.density_module(grid) if with_density else None
 
     def forward(self, x: torch.Tensor):
         power = self.front.power(x)
-        p = power.reshape(-1)
-        _, pick = torch.topk(p[self.roi_index], self.k, sorted=False)
-        flat = torch.sort(self.roi_index[pick]).values
+        _, pick = torch.topk(take(power.reshape(-1), self.roi_index), self.k, sorted=False)   # ROI positions
+        pos = torch.sort(pick).values
+        flat = take(self.roi_index, pos)
         cols = self.front.columns(x, power, flat, self.geometry)
         if self.density is not None:
-            p_norm = power[:self.crop] * self.range_sq
-            cols.append(self.density.at(p_norm, flat).unsqueeze(1))
+            cols.append(self.density.at(power, pos).unsqueeze(1))
         return torch.cat(cols, dim=1), self.front.invalid(x, power)

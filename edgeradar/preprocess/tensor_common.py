@@ -38,6 +38,7 @@ DENSITY_COLUMN = "density"
 GAUSSIAN_TRUNCATE = 3.0  # scipy.ndimage.gaussian_filter's truncate, as the paper's DoG uses
 DB_FLOOR = 1e-12  # linear floor before 10 log10
 DENSITY_DOMAINS = ("db", "linear")  # what the DoG sees: P_norm in dB, or linear
+ROI_TILE_BINS = 24  # range bins per tile of the graphs' filters (RoiFilterDifference), chosen by measurement
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -148,6 +149,15 @@ def gaussian_kernel(sigma: float, truncate: float = GAUSSIAN_TRUNCATE) -> np.nda
 
 # ------------------------------------------------------------------ torch building blocks
 
+def take(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """``values[index]`` along the first axis. ``values[index]`` exports as ONNX ``GatherND``;
+    for a vector this is ``GatherElements``, else ``Gather``: measured in onnxruntime on 211,776
+    indices into 665k cells, GatherND ~5x and Gather ~3x slower than GatherElements."""
+    if values.dim() == 1:
+        return torch.gather(values, 0, index)
+    return torch.index_select(values, 0, index)
+
+
 class CellGeometry(torch.nn.Module):
     """Cartesian coordinates of flat cell indices, computed from the three bin axes.
 
@@ -172,7 +182,7 @@ class CellGeometry(torch.nn.Module):
     def forward(self, flat_index: torch.Tensor) -> torch.Tensor:
         r_idx = torch.div(flat_index, self.a_times_e, rounding_mode="floor")
         ae_idx = flat_index - r_idx * self.a_times_e
-        return self.range_m[r_idx].unsqueeze(1) * self.directions[ae_idx]
+        return take(self.range_m, r_idx).unsqueeze(1) * take(self.directions, ae_idx)
 
 
 def nearest_filter_matrix(n: int, kernel: np.ndarray) -> np.ndarray:
@@ -188,59 +198,114 @@ def nearest_filter_matrix(n: int, kernel: np.ndarray) -> np.ndarray:
     return m
 
 
-class SeparableFilter3d(torch.nn.Module):
-    """Separable 1-D filters along range, azimuth and elevation with replicate padding.
+@dataclasses.dataclass(frozen=True)
+class Tile:
+    """A box of the (R, A, E) grid filtered on its own: ``out`` the cells it gives, ``read`` the
+    cells it reads (``out`` grown by the filter radius, clipped to the grid); (lo, hi) per axis."""
 
-    ``kernels`` is a list of channels, each a triple of odd-length 1-D kernels (range,
-    azimuth, elevation); ``shape`` is the (R, A, E) grid they filter. Replicate padding is
-    ``scipy.ndimage``'s ``mode='nearest'``. Each 1-D filter, padding included, is a linear
-    map of its axis: a banded (n, n) matrix (:func:`nearest_filter_matrix`), so a channel is
-    three matrix products (elevation, azimuth batched over range, range over the flattened
-    (A*E) columns) and no padded copy of the grid. Measured in onnxruntime against the former
-    form (replicate padding, then three 1-channel convolutions per channel), whole graphs
-    side by side: P3DP 2.03 vs 2.30 memory passes, CA-CFAR 1.54 vs 1.87
-    (``docs/preprocessing.md``).
+    out: tuple[tuple[int, int], ...]
+    read: tuple[tuple[int, int], ...]
+
+    @property
+    def out_shape(self) -> tuple[int, int, int]:
+        return tuple(hi - lo for lo, hi in self.out)  # type: ignore[return-value]
+
+
+def roi_tiles(roi_mask: np.ndarray, radius: tuple[int, int, int], tile_bins: int) -> list[Tile]:
+    """Cover the ROI cells of ``roi_mask`` (R, A, E) with boxes of ``tile_bins`` range bins each,
+    every box the bounding box of its bins' ROI cells (far bins see a narrow azimuth and
+    elevation extent of the ROI); segments without ROI cells are skipped."""
+    rows = np.nonzero(roi_mask.any(axis=(1, 2)))[0]
+    tiles = []
+    for r0 in range(int(rows[0]), int(rows[-1]) + 1, tile_bins):
+        seg = roi_mask[r0:r0 + tile_bins]
+        if not seg.any():
+            continue
+        out = [(r0, r0 + int(np.nonzero(seg.any(axis=(1, 2)))[0][-1]) + 1)]
+        for axis in (1, 2):
+            hit = np.nonzero(seg.any(axis=tuple(a for a in (0, 1, 2) if a != axis)))[0]
+            out.append((int(hit[0]), int(hit[-1]) + 1))
+        read = [(max(0, lo - r), min(n, hi + r)) for (lo, hi), r, n in zip(out, radius, roi_mask.shape)]
+        tiles.append(Tile(tuple(out), tuple(read)))
+    return tiles
+
+
+class RoiFilterDifference(torch.nn.Module):
+    """``F0 * X - F1 * X`` at the ROI cells, for two separable 3-D filters with replicate padding.
+
+    ``kernels``: two triples of odd-length 1-D kernels (range, azimuth, elevation). Each 1-D
+    filter, padding included, is a linear map of its axis: a banded (n, n) matrix
+    (:func:`nearest_filter_matrix`). The ROI is covered by tiles (:func:`roi_tiles`); a
+    tile takes the rows of its output cells and the columns of the cells it reads from each
+    matrix, exactly the full-grid filter at its cells, so a tile is three matrix products for
+    both filters at once (range, then azimuth, then elevation) on its own small box: the
+    full grid's dense (168 x 168) range product and the cells outside the ROI are not
+    computed. ``forward(x)`` takes x over the first :attr:`read_bins` range bins and returns
+    the tiles' outputs, flattened and concatenated; ``roi_pos`` maps the i-th ROI cell (in
+    ``grid.roi_index`` order) to its place there.
     """
 
-    def __init__(self, kernels: list[tuple[np.ndarray, np.ndarray, np.ndarray]], shape: tuple[int, int, int]):
+    def __init__(self, kernels, grid: "TensorGrid", tile_bins: int):
         super().__init__()
-        self.channels = len(kernels)
-        self.shape = tuple(int(n) for n in shape)
-        self.radii = []
-        for c, triple in enumerate(kernels):
-            radii = []
+        if len(kernels) != 2:
+            raise InputError(f"RoiFilterDifference: expected two filters, got {len(kernels)}")
+        mats = []
+        for triple in kernels:
+            per_axis = []
             for axis, k in enumerate(triple):
                 k = np.asarray(k, dtype=np.float64)
                 if k.ndim != 1 or len(k) % 2 != 1:
-                    raise InputError(f"SeparableFilter3d: kernels must be 1-D with odd length, got {k.shape}")
-                m = nearest_filter_matrix(self.shape[axis], k)
-                # elevation multiplies from the right (x @ M^T); range and azimuth from the left
-                self.register_buffer(f"m{c}_{axis}", torch.as_tensor(m.T if axis == 2 else m, dtype=torch.float32))
-                radii.append(len(k) // 2)
-            self.radii.append(tuple(radii))
+                    raise InputError(f"RoiFilterDifference: kernels must be 1-D with odd length, got {k.shape}")
+                per_axis.append(nearest_filter_matrix(grid.cells_shape[axis], k))
+            mats.append(per_axis)
+        radius = tuple(max(len(t[axis]) // 2 for t in kernels) for axis in range(3))
+        self.tiles = roi_tiles(grid.roi_mask, radius, tile_bins)
+        self.read_bins = max(t.read[0][1] for t in self.tiles)
+        pos = np.full(grid.cells_shape, -1, dtype=np.int64)
+        start = 0
+        for i, t in enumerate(self.tiles):
+            (r0, r1), (a0, a1), (e0, e1) = t.out
+            (ri0, ri1), (ai0, ai1), (ei0, ei1) = t.read
+            # range: (2 Ro, Ri); azimuth: (2, 1, Ao, Ai); elevation, from the right: (2, 1, Ei, Eo)
+            mr = np.concatenate([m[0][r0:r1, ri0:ri1] for m in mats])
+            ma = np.stack([m[1][a0:a1, ai0:ai1] for m in mats])[:, None]
+            me = np.stack([m[2][e0:e1, ei0:ei1].T for m in mats])[:, None]
+            for name, m in (("r", mr), ("a", ma), ("e", me)):
+                self.register_buffer(f"m{name}{i}", torch.as_tensor(m, dtype=torch.float32))
+            size = int(np.prod(t.out_shape))
+            pos[r0:r1, a0:a1, e0:e1] = start + np.arange(size).reshape(t.out_shape)
+            start += size
+        roi_pos = pos.reshape(-1)[grid.roi_index]
+        assert (roi_pos >= 0).all()  # every ROI cell lies in its range segment's bounding box
+        self.register_buffer("roi_pos", torch.as_tensor(roi_pos))
 
-    @property
-    def radius(self) -> list[int]:
-        """Largest radius along each axis (range, azimuth, elevation)."""
-        return [max(r[axis] for r in self.radii) for axis in range(3)]
-
-    def channel(self, x: torch.Tensor, c: int) -> torch.Tensor:
-        """Channel ``c`` of a (R, A, E) input, (R, A, E)."""
-        r, a, e = self.shape
-        y = torch.matmul(getattr(self, f"m{c}_1"), torch.matmul(x, getattr(self, f"m{c}_2")))  # elevation, azimuth
-        return torch.matmul(getattr(self, f"m{c}_0"), y.reshape(r, a * e)).reshape(r, a, e)     # range
+    def tile(self, x: torch.Tensor, i: int) -> torch.Tensor:
+        t = self.tiles[i]
+        (ri0, ri1), (ai0, ai1), (ei0, ei1) = t.read
+        ro, _, _ = t.out_shape
+        y = x[ri0:ri1, ai0:ai1, ei0:ei1].reshape(ri1 - ri0, -1)
+        y = torch.matmul(getattr(self, f"mr{i}"), y).reshape(2, ro, ai1 - ai0, ei1 - ei0)       # range
+        y = torch.matmul(torch.matmul(getattr(self, f"ma{i}"), y), getattr(self, f"me{i}"))   # azimuth, elevation
+        return (y[0] - y[1]).reshape(-1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """(R, A, E) -> (channels, R, A, E)."""
-        return torch.stack([self.channel(x, c) for c in range(self.channels)])
+        return torch.cat([self.tile(x, i) for i in range(len(self.tiles))])
+
+    def at(self, x: torch.Tensor, roi_positions: torch.Tensor) -> torch.Tensor:
+        """The difference at the ROI cells ``roi_positions`` (indices into ``grid.roi_index``)."""
+        return take(self(x), take(self.roi_pos, roi_positions))
 
 
 class TensorFront(torch.nn.Module):
     """Graph front end shared by the tensor methods.
 
-    ``input_kind='tensor'``: a DRAE tensor. The Doppler-mean power is one reduction over
-    the Doppler axis (the only full pass over the 4D input); the power-weighted Doppler
-    is computed only at the selected cells (a gather of their Doppler columns).
+    ``input_kind='tensor'``: a DRAE tensor. The Doppler-mean power is the only full pass
+    over the 4D input, one (1, D) @ (D, R*A*E) product (onnxruntime's matrix-vector kernel
+    streams the tensor: measured faster than ``ReduceSum`` over the leading axis); the
+    power-weighted Doppler is computed only at the selected cells, from their Doppler
+    columns (a ``GatherElements``: measured ~3x faster than ``Gather`` along axis 1, and a
+    (2, D) product giving power and Doppler moment at once was slower than both together,
+    ``docs/preprocessing.md``).
     ``input_kind='cube'``: the (2, R, A, E) cube, read directly.
     """
 
@@ -250,24 +315,25 @@ class TensorFront(torch.nn.Module):
             raise InputError(f"input_kind: expected one of {', '.join(INPUT_KINDS)}, got {input_kind!r}")
         self.input_kind = input_kind
         self.bins = axes.shape[0]
+        self.register_buffer("mean_weights", torch.full((1, self.bins), 1.0 / self.bins))
         self.register_buffer("doppler_mps", torch.tensor(np.array(axes.doppler_mps), dtype=torch.float32))
 
     def power(self, x: torch.Tensor) -> torch.Tensor:
         if self.input_kind == TENSOR_KIND:
-            return x.sum(dim=0) * (1.0 / self.bins)
+            return torch.matmul(self.mean_weights, x.reshape(self.bins, -1)).reshape(x.shape[1:])
         return x[0]
 
     def doppler_at(self, x: torch.Tensor, flat: torch.Tensor, power_at: torch.Tensor) -> torch.Tensor:
         """Power-weighted mean Doppler (m/s) of the cells ``flat`` (0 where the power is 0)."""
         if self.input_kind == CUBE_KIND:
-            return x[1].reshape(-1)[flat]
-        columns = torch.index_select(x.reshape(self.bins, -1), 1, flat)   # (D, n)
+            return take(x[1].reshape(-1), flat)
+        columns = torch.gather(x.reshape(self.bins, -1), 1, flat.unsqueeze(0).expand(self.bins, -1))   # (D, n)
         weighted = torch.matmul(self.doppler_mps.unsqueeze(0), columns)[0]
         return weighted / torch.clamp(power_at * self.bins, min=1e-30)
 
     def columns(self, x: torch.Tensor, power: torch.Tensor, flat: torch.Tensor, geometry: "CellGeometry") -> list:
         """The output columns x, y, z, power, doppler of the cells ``flat`` (a list to extend)."""
-        pw = power.reshape(-1)[flat]
+        pw = take(power.reshape(-1), flat)
         return [geometry(flat), pw.unsqueeze(1), self.doppler_at(x, flat, pw).unsqueeze(1)]
 
     def invalid(self, x: torch.Tensor, power: torch.Tensor) -> torch.Tensor:
@@ -283,50 +349,33 @@ class TensorFront(torch.nn.Module):
 
 
 class DogDensity(torch.nn.Module):
-    """Torch twin of :func:`dog_density` on a (R, A, E) grid of ``shape`` (separable
-    Gaussians as banded matrix products, replicate padding).
+    """Torch twin of :func:`dog_density` at the ROI cells of a grid (:class:`RoiFilterDifference`
+    with the two Gaussians), from the Doppler-mean power: range normalisation (eq. 2) and the
+    domain inside.
 
-    ``radius`` (:meth:`radius_of`) is known before the shape, for the crop. ``abs_dog`` returns ``|DoG|`` in internal units (natural log for ``db``: ranking is
-    unchanged by the positive factor 10 / ln 10); ``unit_scale`` converts to the
-    reference's units, so density = ``-abs_dog * unit_scale``.
+    ``abs_at`` returns ``|DoG|`` in internal units (natural log for ``db``: ranking is
+    unchanged by the positive factor 10 / ln 10); ``unit_scale`` converts to the reference's
+    units, so density = ``-abs_at * unit_scale`` (:meth:`at`).
     """
 
-    def __init__(self, sigma1_cells: float, sigma2_cells: float, domain: str, shape: tuple[int, int, int]):
+    def __init__(self, sigma1_cells: float, sigma2_cells: float, domain: str, grid: "TensorGrid",
+                 tile_bins: int = ROI_TILE_BINS):
         super().__init__()
         if domain not in DENSITY_DOMAINS:
             raise InputError(f"DogDensity.domain: expected one of {', '.join(DENSITY_DOMAINS)}, got {domain!r}")
         k1, k2 = gaussian_kernel(sigma1_cells), gaussian_kernel(sigma2_cells)
-        self.filters = SeparableFilter3d([(k1, k1, k1), (k2, k2, k2)], shape)
+        self.filters = RoiFilterDifference([(k1, k1, k1), (k2, k2, k2)], grid, tile_bins)
         self.domain = domain
         self.unit_scale = 10.0 / math.log(10.0) if domain == "db" else 1.0
-        self.radius = self.radius_of(sigma1_cells, sigma2_cells)
+        bins = self.filters.read_bins
+        self.register_buffer("range_sq", torch.as_tensor(grid.range_m[:bins, None, None] ** 2, dtype=torch.float32))
 
-    @staticmethod
-    def radius_of(sigma1_cells: float, sigma2_cells: float) -> int:
-        """Cells the DoG reads on each side of a cell (the wider Gaussian's radius)."""
-        return gaussian_radius(max(sigma1_cells, sigma2_cells))
-
-    def abs_dog(self, p_norm: torch.Tensor) -> torch.Tensor:
+    def abs_at(self, power: torch.Tensor, roi_positions: torch.Tensor) -> torch.Tensor:
+        """``|DoG|`` of the range-normalised ``power`` (R, A, E) at the ROI cells ``roi_positions``."""
+        p_norm = power[:self.filters.read_bins] * self.range_sq                        # eq. (2)
         x = torch.log(torch.clamp(p_norm, min=DB_FLOOR)) if self.domain == "db" else p_norm
-        return (self.filters.channel(x, 0) - self.filters.channel(x, 1)).abs()
+        return self.filters.at(x, roi_positions).abs()
 
-    def at(self, p_norm: torch.Tensor, flat: torch.Tensor) -> torch.Tensor:
-        """The density (reference units) at the flat cell indices ``flat``.
-
-        The whole grid is filtered, then gathered: measured in onnxruntime, filtering along
-        range only at the chosen cells (a gather of their range neighbours) was slower.
-        """
-        return self(p_norm).reshape(-1)[flat]
-
-    def forward(self, p_norm: torch.Tensor) -> torch.Tensor:
-        return -self.abs_dog(p_norm) * self.unit_scale
-
-
-def crop_bins(grid: TensorGrid, radius: int) -> int:
-    """Range bins a graph must keep so every ROI cell sees its full filter neighbourhood.
-
-    Range is the leading axis, so flat indices of ROI cells are the same in the cropped
-    grid; filtering the crop gives exactly the full-grid result at every ROI cell.
-    """
-    r_max = int(np.nonzero(grid.roi_mask.any(axis=(1, 2)))[0].max())
-    return int(min(grid.cells_shape[0], r_max + 1 + radius))
+    def at(self, power: torch.Tensor, roi_positions: torch.Tensor) -> torch.Tensor:
+        """The density (reference units) at the ROI cells ``roi_positions``."""
+        return -self.abs_at(power, roi_positions) * self.unit_scale

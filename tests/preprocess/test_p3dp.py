@@ -7,8 +7,8 @@ import torch
 
 from edgeradar.geometry import Roi
 from edgeradar.preprocess.p3dp import P3DPConfig, p3dp_density, p3dp_reference
-from edgeradar.preprocess.tensor_common import (DogDensity, SeparableFilter3d, gaussian_kernel, nearest_filter_matrix,
-                                                 range_normalize, tensor_grid)
+from edgeradar.preprocess.tensor_common import (DogDensity, RoiFilterDifference, gaussian_kernel, nearest_filter_matrix,
+                                                 range_normalize, roi_tiles, tensor_grid)
 from edgeradar.preprocess.tensor_input import tensor_input
 from edgeradar.preprocess.tensor_methods import extract_points
 
@@ -27,18 +27,34 @@ def test_gaussian_kernel_is_scipys():
         np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.parametrize("tile_bins", [1, 5, 16, 1000])
 @pytest.mark.parametrize("sigmas", [(1.0, 2.0), (0.8, 2.5)])
-def test_separable_filters_equal_scipy_gaussian_filter(sigmas):
-    """The graph's filter (replicate padding as banded matrices, axis by axis) is scipy's
-    mode='nearest' filter, borders included."""
-    rng = np.random.default_rng(2)
-    x = rng.normal(size=(23, 17, 9)) * 10
-    ks = [gaussian_kernel(s) for s in sigmas]
-    filt = SeparableFilter3d([(k, k, k) for k in ks], x.shape)
-    got = filt(torch.as_tensor(x, dtype=torch.float32)).numpy()
-    for c, s in enumerate(sigmas):
-        want = scipy.ndimage.gaussian_filter(x, s, mode="nearest", truncate=3.0)
-        np.testing.assert_allclose(got[c], want, atol=2e-5)
+def test_roi_filters_equal_scipy_gaussian_filter(sigmas, tile_bins):
+    """The graph's filters (replicate padding as banded matrices, axis by axis, on ROI tiles) are
+    scipy's mode='nearest' filters at every ROI cell, grid borders and tile borders included."""
+    _, axes, _ = simulated_tensor(2)
+    for roi in (None, Roi(x_min_m=5, x_max_m=40, y_min_m=-8, y_max_m=8, z_min_m=-2, z_max_m=4)):
+        grid = tensor_grid(axes) if roi is None else tensor_grid(axes, roi)
+        x = np.random.default_rng(2).normal(size=grid.cells_shape) * 10
+        ks = [gaussian_kernel(s) for s in sigmas]
+        filt = RoiFilterDifference([(k, k, k) for k in ks], grid, tile_bins)
+        got = filt(torch.as_tensor(x, dtype=torch.float32)).numpy()[filt.roi_pos.numpy()]
+        g0, g1 = (scipy.ndimage.gaussian_filter(x, s, mode="nearest", truncate=3.0) for s in sigmas)
+        np.testing.assert_allclose(got, (g0 - g1)[grid.roi_mask], atol=2e-5)
+
+
+def test_roi_tiles_cover_the_roi_and_read_their_neighbourhood():
+    _, axes, _ = simulated_tensor(2)
+    grid = tensor_grid(axes)
+    tiles = roi_tiles(grid.roi_mask, (2, 3, 1), 7)
+    covered = np.zeros(grid.cells_shape, dtype=int)
+    for t in tiles:
+        covered[tuple(slice(lo, hi) for lo, hi in t.out)] += 1
+        for (lo, hi), (rlo, rhi), r, n in zip(t.out, t.read, (2, 3, 1), grid.cells_shape):
+            assert (rlo, rhi) == (max(0, lo - r), min(n, hi + r))
+        assert t.out[0][1] - t.out[0][0] <= 7
+    assert (covered[grid.roi_mask] == 1).all()        # every ROI cell in exactly one tile
+    assert covered.sum() < covered.size                # far bins: tiles narrower than the grid
 
 
 @pytest.mark.parametrize("domain", ["db", "linear"])
@@ -47,9 +63,9 @@ def test_torch_density_equals_reference_density(domain):
     grid = tensor_grid(axes)
     cube = tensor_input(drae, axes, "t").checked_cube()
     config = P3DPConfig(domain=domain)
-    want = p3dp_density(cube, grid, config)
-    p_norm = torch.as_tensor(range_normalize(cube[0].astype(np.float64), grid.range_m), dtype=torch.float32)
-    got = DogDensity(1.0, 2.0, domain, tuple(p_norm.shape))(p_norm).numpy()
+    want = p3dp_density(cube, grid, config)[grid.roi_mask]
+    density = DogDensity(1.0, 2.0, domain, grid)
+    got = density.at(torch.as_tensor(cube[0]), torch.arange(grid.roi_count)).numpy()
     scale = np.abs(want).max()
     np.testing.assert_allclose(got, want, atol=2e-5 * scale if domain == "linear" else 1e-4)
 
