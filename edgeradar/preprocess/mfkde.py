@@ -34,6 +34,7 @@ from ..geometry import PAPER_ROI, Roi
 
 KDE_CUTOFF_SIGMAS = 3.0
 DEFAULT_BANDWIDTH_M = 0.5  # chosen by measurement: docs/point_preprocessing.md
+KDE_SUBDIVISIONS = 2  # GridKDE's cubes per 3h, chosen by measurement: docs/point_preprocessing.md
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,19 +78,26 @@ def kde_density(xyz: np.ndarray, bandwidth_m: float, cutoff_sigmas: float = KDE_
     return sums * kde_normaliser(n, bandwidth_m)
 
 
+def _take(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """``values[index]`` of a vector as ONNX ``GatherElements`` (``Gather`` of 12-byte rows and
+    ``GatherND`` measured several times slower in onnxruntime)."""
+    return torch.gather(values, 0, index)
+
+
 class GridKDE(torch.nn.Module):
     """Exportable truncated Gaussian KDE over a fixed-size, masked point set.
 
     Exact neighbour pairs without a tree, in five steps that export to plain ONNX ops:
 
-    1. cut the ROI into cubes of side 3h (plus one padding cube per side), so every
-       neighbour within 3h of a point lies in the 27 cubes around its own; number the
-       cubes with z fastest, so each (x, y) column of 3 cubes is one contiguous run;
+    1. cut the ROI into cubes of side 3h / s (``subdivisions`` s, plus s padding cubes per
+       side), so every neighbour within 3h of a point lies within s cubes of its own along
+       each axis; number the cubes with z fastest, so each (x, y) column of 2s + 1 cubes is
+       one contiguous run;
     2. sort the points by cube (padding points go to a bin after the last cube) and
        count points per cube (scatter-add, cumulative sum: the start of every cube in
        sorted order);
-    3. for each point take 5 runs: its own column, and 4 "forward" columns
-       (dx, dy) in {(1, -1), (1, 0), (1, 1), (0, 1)}; the other 4 columns are some
+    3. for each point take its own column's run and the "forward" columns' runs
+       (dx > 0, or dx = 0 and dy > 0, for |dx|, |dy| <= s); the other columns are some
        other point's forward columns, so every pair of points in different columns is
        met exactly once;
     4. enumerate the candidate pairs of all runs (a data-dependent count: a range,
@@ -99,62 +107,77 @@ class GridKDE(torch.nn.Module):
        columns, to its neighbour too (scatter-add; own-column pairs are met from both ends).
 
     Work is O(M log M + pairs), like the k-d tree; pairs are the points within the
-    candidate cubes (about 3x the points within 3h). Returns ``(rho, 0)``.
+    candidate cubes: with s = 2 (the default, by measurement) about half the candidates of
+    s = 1 for 13 runs a point instead of 5. Per pair only vector ops (coordinates gathered
+    one axis at a time). Returns ``(rho, 0)``.
     """
 
-    _COLUMNS = ((0, 0), (1, -1), (1, 0), (1, 1), (0, 1))
-
-    def __init__(self, bandwidth_m: float, roi: Roi = PAPER_ROI, cutoff_sigmas: float = KDE_CUTOFF_SIGMAS):
+    def __init__(self, bandwidth_m: float, roi: Roi = PAPER_ROI, cutoff_sigmas: float = KDE_CUTOFF_SIGMAS,
+                 subdivisions: int = KDE_SUBDIVISIONS):
         super().__init__()
+        if subdivisions < 1:
+            raise ConfigError(f"GridKDE.subdivisions: expected an integer >= 1, got {subdivisions!r}")
         self.h = float(bandwidth_m)
-        cell = cutoff_sigmas * self.h
-        self.radius_sq = cell ** 2
-        lo = np.array([roi.x_min_m, roi.y_min_m, roi.z_min_m]) - cell       # one padding cube on each side
-        extent = np.array([roi.x_max_m, roi.y_max_m, roi.z_max_m]) - lo
-        dims = np.ceil(extent / cell).astype(np.int64) + 1
+        sub = int(subdivisions)
+        self.radius_sq = (cutoff_sigmas * self.h) ** 2
+        cell = cutoff_sigmas * self.h / sub
+        lo = np.array([roi.x_min_m, roi.y_min_m, roi.z_min_m]) - sub * cell        # sub padding cubes a side
+        dims = np.ceil((np.array([roi.x_max_m, roi.y_max_m, roi.z_max_m]) - lo) / cell).astype(np.int64) + sub
         self.nx, self.ny, self.nz = (int(d) for d in dims)
         self.cells = self.nx * self.ny * self.nz
-        self.runs = len(self._COLUMNS)
+        self.run_cubes = 2 * sub + 1
+        columns = [(0, 0)] + [(dx, dy) for dx in range(-sub, sub + 1) for dy in range(-sub, sub + 1)
+                              if dx > 0 or (dx == 0 and dy > 0)]
+        self.runs = len(columns)
         self.register_buffer("origin", torch.tensor(lo, dtype=torch.float32))
         self.inv_cell = 1.0 / cell
-        self.register_buffer("offsets", torch.tensor([(dx * self.ny + dy) * self.nz - 1 for dx, dy in self._COLUMNS],
+        self.register_buffer("offsets", torch.tensor([(dx * self.ny + dy) * self.nz - sub for dx, dy in columns],
                                                      dtype=torch.int64))
         self.register_buffer("forward_column", torch.tensor([0.0] + [1.0] * (self.runs - 1)))
-        self.register_buffer("dims_max", torch.tensor([self.nx - 2, self.ny - 2, self.nz - 2], dtype=torch.int64))
+        self.register_buffer("zero", torch.zeros(1, dtype=torch.int64))
+        self.register_buffer("dims_min", torch.tensor([sub] * 3, dtype=torch.int64))
+        self.register_buffer("dims_max", torch.tensor([self.nx - 1 - sub, self.ny - 1 - sub, self.nz - 1 - sub],
+                                                      dtype=torch.int64))
 
     def forward(self, xyz: torch.Tensor, valid: torch.Tensor):
         m = xyz.shape[0]
         idx = torch.floor((xyz - self.origin) * self.inv_cell).to(torch.int64)
-        idx = torch.minimum(torch.clamp(idx, min=1), self.dims_max)                   # interior cubes only
+        idx = torch.minimum(torch.maximum(idx, self.dims_min), self.dims_max)          # interior cubes only
         cube = (idx[:, 0] * self.ny + idx[:, 1]) * self.nz + idx[:, 2]
         cube = torch.where(valid, cube, torch.full_like(cube, self.cells))             # a bin for padding
         order = torch.argsort(cube)
-        xyz_sorted, cube_sorted, valid_sorted = xyz[order], cube[order], valid[order]
+        cube_sorted, valid_sorted = cube[order], valid[order]
+        xs, ys, zs = (xyz[:, k][order] for k in range(3))
         counts = torch.zeros(self.cells + 1, dtype=torch.int64).scatter_add(0, cube, torch.ones_like(cube))
         starts = torch.cat([torch.zeros(1, dtype=torch.int64), torch.cumsum(counts, 0)])  # (cells + 2,)
-        low = torch.clamp(cube_sorted.unsqueeze(1) + self.offsets, min=0, max=self.cells - 1)   # (M, 5)
-        run_start = starts[low]
-        run_len = starts[torch.clamp(low + 3, max=self.cells + 1)] - run_start
-        run_len = torch.where(valid_sorted.unsqueeze(1), run_len, torch.zeros_like(run_len)).reshape(-1)
+        # (runs, M) then transposed: onnxruntime broadcasts a long inner axis much faster than (M, 1) + (runs,)
+        low = torch.clamp(self.offsets.unsqueeze(1) + cube_sorted.unsqueeze(0), min=0, max=self.cells - 1).t()
+        run_start = _take(starts, low.reshape(-1)).reshape(m, self.runs)
+        run_len = _take(starts, torch.clamp(low + self.run_cubes, max=self.cells + 1).reshape(-1)).reshape(m, self.runs) \
+            - run_start
+        run_len = (run_len * valid_sorted.unsqueeze(1).to(torch.int64)).reshape(-1)
         ends = torch.cumsum(run_len, 0)
         offs = ends - run_len
-        base = run_start.reshape(-1) - offs                       # sorted position of pair t is t + base[run]
-        owner = torch.arange(m).unsqueeze(1).expand(m, self.runs).reshape(-1)
-        forward = self.forward_column.unsqueeze(0).expand(m, self.runs).reshape(-1)
+        # per-run tables, indexed by run + 1 (a dummy first entry saves a subtraction per pair)
+        base = torch.cat([self.zero, run_start.reshape(-1) - offs])      # sorted position of pair t: t + base
+        owner = torch.cat([self.zero, torch.arange(m).unsqueeze(1).expand(m, self.runs).reshape(-1)])
+        forward = torch.cat([self.zero.to(torch.float32), self.forward_column.unsqueeze(0).expand(m, self.runs).reshape(-1)])
         pair = torch.arange(ends[-1])
         marks = torch.zeros(ends[-1] + 1, dtype=torch.int64).scatter_add(0, offs, torch.ones_like(offs))
-        run = torch.cumsum(marks[:-1], 0) - 1
-        i, j = owner[run], pair + base[run]                       # both in sorted order
-        diff = xyz_sorted[j] - xyz_sorted[i]
-        d2 = (diff * diff).sum(dim=1)
-        w = torch.where(d2 <= self.radius_sq, torch.exp(d2 * (-0.5 / self.h ** 2)), torch.zeros_like(d2))
+        run1 = torch.cumsum(marks[:-1], 0)                        # run + 1 of each pair
+        i = _take(owner, run1)                                    # both in sorted order
+        j = pair + _take(base, run1)
+        dx, dy, dz = (_take(c, j) - _take(c, i) for c in (xs, ys, zs))
+        d2 = dx * dx + dy * dy + dz * dz
+        # a 0/1 factor, not Where: onnxruntime's Where measured ~4x slower than Cast + Mul here
+        w = torch.exp(d2 * (-0.5 / self.h ** 2)) * (d2 <= self.radius_sq).to(torch.float32)
         # a point's own pairs are contiguous (runs are ordered by owner): sum them as differences of a
         # float64 running sum; its neighbours' forward pairs arrive by scatter-add
         running = torch.cat([torch.zeros(1, dtype=torch.float64), torch.cumsum(w.to(torch.float64), 0)])
         first = offs.reshape(m, self.runs)[:, 0]
         last = ends.reshape(m, self.runs)[:, -1]
         own = (running[last] - running[first]).to(torch.float32)
-        sums = own.scatter_add(0, j, w * forward[run])
+        sums = own.scatter_add(0, j, w * _take(forward, run1))
         sums = torch.zeros(m, dtype=torch.float32).scatter(0, order, sums)            # back to input order
         n = valid.sum().to(torch.float32)
         norm = 1.0 / (torch.clamp(n, min=1.0) * (2 * math.pi) ** 1.5 * self.h ** 3)

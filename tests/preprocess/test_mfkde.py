@@ -33,8 +33,9 @@ def test_equals_sklearn_kernel_density_without_truncation():
     np.testing.assert_allclose(kde_density(xyz, h), want, rtol=1e-9)
 
 
+@pytest.mark.parametrize("subdivisions", [1, 2, 3])
 @pytest.mark.parametrize("h", [0.25, 0.5, 1.0])
-def test_grid_kde_graph_equals_reference(h):
+def test_grid_kde_graph_equals_reference(h, subdivisions):
     rng = np.random.default_rng(2)
     centres = rng.uniform([2, -14, -1], [70, 14, 2], (25, 3))
     xyz = np.concatenate([centres[rng.integers(0, 25, 600)] + rng.normal(0, 0.7, (600, 3)),
@@ -45,7 +46,7 @@ def test_grid_kde_graph_equals_reference(h):
     xyz[:20, 0] = np.round(xyz[:20, 0] / cell) * cell
     padded = np.concatenate([xyz, np.zeros((37, 3))]).astype(np.float32)
     valid = np.r_[np.ones(len(xyz), bool), np.zeros(37, bool)]
-    rho, _ = GridKDE(h)(torch.as_tensor(padded), torch.as_tensor(valid))
+    rho, _ = GridKDE(h, subdivisions=subdivisions)(torch.as_tensor(padded), torch.as_tensor(valid))
     want = kde_density(padded[valid].astype(np.float64), h)
     np.testing.assert_allclose(rho.numpy()[valid], want, rtol=1e-4)
     assert np.all(rho.numpy()[~valid] == 0)
