@@ -28,9 +28,10 @@ import torch
 from .._config import Interval, Triple, ValidatedConfig
 from ..errors import ConfigError
 from .p3dp import DENSITY_CONFIG, p3dp_density
+from .graph_ops import take
 from .tensor_input import TENSOR_KIND
 from .tensor_common import (ROI_TILE_BINS, CellGeometry, RoiFilterDifference, TensorFront, TensorGrid,
-                            points_from_indices, take)
+                            points_from_indices)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -31,6 +31,7 @@ from .._config import ValidatedConfig, positive
 from .align import ALIGNED_FRAMES, FRAME_COUNT
 from ..errors import ConfigError
 from ..geometry import PAPER_ROI, Roi
+from .graph_ops import take
 
 KDE_CUTOFF_SIGMAS = 3.0
 DEFAULT_BANDWIDTH_M = 0.5  # chosen by measurement: docs/point_preprocessing.md
@@ -76,12 +77,6 @@ def kde_density(xyz: np.ndarray, bandwidth_m: float, cutoff_sigmas: float = KDE_
     weights = np.exp(-0.5 * (pairs["v"] / bandwidth_m) ** 2)
     sums = np.bincount(pairs["i"], weights=weights, minlength=n)
     return sums * kde_normaliser(n, bandwidth_m)
-
-
-def _take(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
-    """``values[index]`` of a vector as ONNX ``GatherElements`` (``Gather`` of 12-byte rows and
-    ``GatherND`` measured several times slower in onnxruntime)."""
-    return torch.gather(values, 0, index)
 
 
 class GridKDE(torch.nn.Module):
@@ -152,8 +147,8 @@ class GridKDE(torch.nn.Module):
         starts = torch.cat([torch.zeros(1, dtype=torch.int64), torch.cumsum(counts, 0)])  # (cells + 2,)
         # (runs, M) then transposed: onnxruntime broadcasts a long inner axis much faster than (M, 1) + (runs,)
         low = torch.clamp(self.offsets.unsqueeze(1) + cube_sorted.unsqueeze(0), min=0, max=self.cells - 1).t()
-        run_start = _take(starts, low.reshape(-1)).reshape(m, self.runs)
-        run_len = _take(starts, torch.clamp(low + self.run_cubes, max=self.cells + 1).reshape(-1)).reshape(m, self.runs) \
+        run_start = take(starts, low.reshape(-1)).reshape(m, self.runs)
+        run_len = take(starts, torch.clamp(low + self.run_cubes, max=self.cells + 1).reshape(-1)).reshape(m, self.runs) \
             - run_start
         run_len = (run_len * valid_sorted.unsqueeze(1).to(torch.int64)).reshape(-1)
         ends = torch.cumsum(run_len, 0)
@@ -165,9 +160,9 @@ class GridKDE(torch.nn.Module):
         pair = torch.arange(ends[-1])
         marks = torch.zeros(ends[-1] + 1, dtype=torch.int64).scatter_add(0, offs, torch.ones_like(offs))
         run1 = torch.cumsum(marks[:-1], 0)                        # run + 1 of each pair
-        i = _take(owner, run1)                                    # both in sorted order
-        j = pair + _take(base, run1)
-        dx, dy, dz = (_take(c, j) - _take(c, i) for c in (xs, ys, zs))
+        i = take(owner, run1)                                    # both in sorted order
+        j = pair + take(base, run1)
+        dx, dy, dz = (take(c, j) - take(c, i) for c in (xs, ys, zs))
         d2 = dx * dx + dy * dy + dz * dz
         # a 0/1 factor, not Where: onnxruntime's Where measured ~4x slower than Cast + Mul here
         w = torch.exp(d2 * (-0.5 / self.h ** 2)) * (d2 <= self.radius_sq).to(torch.float32)
@@ -177,7 +172,7 @@ class GridKDE(torch.nn.Module):
         first = offs.reshape(m, self.runs)[:, 0]
         last = ends.reshape(m, self.runs)[:, -1]
         own = (running[last] - running[first]).to(torch.float32)
-        sums = own.scatter_add(0, j, w * _take(forward, run1))
+        sums = own.scatter_add(0, j, w * take(forward, run1))
         sums = torch.zeros(m, dtype=torch.float32).scatter(0, order, sums)            # back to input order
         n = valid.sum().to(torch.float32)
         norm = 1.0 / (torch.clamp(n, min=1.0) * (2 * math.pi) ** 1.5 * self.h ** 3)

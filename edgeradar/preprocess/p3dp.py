@@ -31,9 +31,10 @@ import torch
 
 from .._config import Interval, Options, ValidatedConfig, positive
 from ..errors import ConfigError, InputError
+from .graph_ops import take
 from .tensor_input import TENSOR_KIND
 from .tensor_common import (DENSITY_DOMAINS, CellGeometry, DogDensity, TensorFront, TensorGrid, dog_density,
-                             points_from_indices, range_normalize, take, top_k)
+                             points_from_indices, range_normalize, top_k)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,8 +17,9 @@ import torch
 from .._config import Interval, ValidatedConfig
 from ..errors import InputError
 from .p3dp import DENSITY_CONFIG, p3dp_density
+from .graph_ops import take
 from .tensor_input import TENSOR_KIND
-from .tensor_common import CellGeometry, TensorFront, TensorGrid, points_from_indices, take, top_k
+from .tensor_common import CellGeometry, TensorFront, TensorGrid, points_from_indices, top_k
 
 
 @dataclasses.dataclass(frozen=True)

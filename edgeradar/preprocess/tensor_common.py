@@ -31,6 +31,7 @@ import torch
 from ..data.axes import RadarAxes
 from ..errors import InputError
 from ..geometry import PAPER_ROI, Roi
+from .graph_ops import take
 from .tensor_input import CUBE_KIND, INPUT_KINDS, TENSOR_KIND
 
 POINT_COLUMNS = ("x", "y", "z", "power", "doppler")
@@ -148,15 +149,6 @@ def gaussian_kernel(sigma: float, truncate: float = GAUSSIAN_TRUNCATE) -> np.nda
 
 
 # ------------------------------------------------------------------ torch building blocks
-
-def take(values: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
-    """``values[index]`` along the first axis. ``values[index]`` exports as ONNX ``GatherND``;
-    for a vector this is ``GatherElements``, else ``Gather``: measured in onnxruntime on 211,776
-    indices into 665k cells, GatherND ~5x and Gather ~3x slower than GatherElements."""
-    if values.dim() == 1:
-        return torch.gather(values, 0, index)
-    return torch.index_select(values, 0, index)
-
 
 class CellGeometry(torch.nn.Module):
     """Cartesian coordinates of flat cell indices, computed from the three bin axes.
