@@ -127,14 +127,12 @@ class P3DPModule(torch.nn.Module):
         self.keep = config.keep_count(grid)
         self.with_density = with_density
         self.register_buffer("roi_index", torch.as_tensor(grid.roi_index))
-        self.register_buffer("roi_range_sq", torch.as_tensor(grid.range_m[grid.roi_index // int(np.prod(
-            grid.cells_shape[1:]))] ** 2, dtype=torch.float32))
 
     def forward(self, x: torch.Tensor):
         power = self.front.power(x)
-        p_norm_roi = take(power.reshape(-1), self.roi_index) * self.roi_range_sq              # eq. (2) at ROI cells
-        _, cand = torch.topk(p_norm_roi, self.k, sorted=False)                          # ROI positions
-        abs_dog = self.density.abs_at(power, cand)                                      # -density
+        p_norm = self.density.normalise(power)                                          # eq. (2)
+        _, cand = torch.topk(take(p_norm.reshape(-1), self.roi_index), self.k, sorted=False)   # ROI positions
+        abs_dog = self.density.abs_at(p_norm, cand)                                     # -density
         _, kept = torch.topk(abs_dog, self.keep, sorted=False)                          # lowest density
         pos, order = torch.sort(take(cand, kept))
         flat = take(self.roi_index, pos)

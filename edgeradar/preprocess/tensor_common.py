@@ -362,12 +362,16 @@ class DogDensity(torch.nn.Module):
         bins = self.filters.read_bins
         self.register_buffer("range_sq", torch.as_tensor(grid.range_m[:bins, None, None] ** 2, dtype=torch.float32))
 
-    def abs_at(self, power: torch.Tensor, roi_positions: torch.Tensor) -> torch.Tensor:
-        """``|DoG|`` of the range-normalised ``power`` (R, A, E) at the ROI cells ``roi_positions``."""
-        p_norm = power[:self.filters.read_bins] * self.range_sq                        # eq. (2)
+    def normalise(self, power: torch.Tensor) -> torch.Tensor:
+        """Eq. (2) on the range bins the filters read: ``r^2 P``, (read_bins, A, E). Range is the
+        leading axis, so an ROI cell's flat index is the same here as in the full grid."""
+        return power[:self.filters.read_bins] * self.range_sq
+
+    def abs_at(self, p_norm: torch.Tensor, roi_positions: torch.Tensor) -> torch.Tensor:
+        """``|DoG|`` of ``p_norm`` (:meth:`normalise`) at the ROI cells ``roi_positions``."""
         x = torch.log(torch.clamp(p_norm, min=DB_FLOOR)) if self.domain == "db" else p_norm
         return self.filters.at(x, roi_positions).abs()
 
     def at(self, power: torch.Tensor, roi_positions: torch.Tensor) -> torch.Tensor:
-        """The density (reference units) at the ROI cells ``roi_positions``."""
-        return -self.abs_at(power, roi_positions) * self.unit_scale
+        """The density (reference units) of ``power`` (R, A, E) at the ROI cells ``roi_positions``."""
+        return -self.abs_at(self.normalise(power), roi_positions) * self.unit_scale
