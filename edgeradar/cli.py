@@ -535,8 +535,20 @@ def export_cmd(
                                                    "with the training side's boxes, for edgeradar-runtime check "
                                                    "[default: 6 for point bundles, 0 for tensor bundles (260 MB a "
                                                    "full-size frame)]."),
+    precision: str = typer.Option("fp32", "--precision", help="The detector graph's arithmetic: fp32 | fp16 | "
+                                  "int8 (static, calibrated on training frames); preprocessing stays fp32 "
+                                  "(docs/export.md#precision)."),
+    calibration: Optional[Path] = typer.Option(None, "--calibration", help="--precision int8: dataset whose "
+                                               "frames calibrate the quantization [default: the training "
+                                               "dataset the checkpoint records]."),
+    calibration_frames: Optional[int] = typer.Option(None, "--calibration-frames", help="--precision int8: "
+                                                     "frames to calibrate on, evenly spread [default: 32]."),
+    cache: Optional[Path] = typer.Option(None, "--cache", help="--precision int8: folder for the cached "
+                                         "preprocessing of the calibration frames (as edgeradar train) "
+                                         "[default ~/.cache/edgeradar or $EDGERADAR_CACHE]."),
+    calib_default: bool = _calib_default_option(),
     force: bool = typer.Option(False, "--force", help="Replace an existing bundle (only after the new one passed)."),
-    as_json: bool = typer.Option(False, "--json", help="Print {files, parity, opset} as JSON."),
+    as_json: bool = typer.Option(False, "--json", help="Print {files, parity, opset, precision} as JSON."),
 ) -> None:
     """Export a checkpoint to a deployable ONNX bundle (preprocess.onnx, model.onnx, manifest.json) and check
     torch-vs-onnxruntime parity on simulated frames; exit 1 if parity fails (files kept as <out>.failed)."""
@@ -544,7 +556,9 @@ def export_cmd(
 
     out = check_output(out or checkpoint.with_name(checkpoint.stem + "_bundle"), force, [checkpoint])
     manifest = export_bundle(checkpoint, out, opset=opset, fp16=fp16, force=force, max_points=max_points,
-                             reference_frames=reference_frames)
+                             reference_frames=reference_frames, precision=precision, calibration=calibration,
+                             calibration_frame_count=calibration_frames, cache_dir=cache,
+                             calib_default=calib_default)
     p = manifest["parity"]
     if as_json:
         reference = manifest.get("reference", {})
@@ -552,13 +566,22 @@ def export_cmd(
                      "reference_frames": reference.get("frames", 0),
                      "parity": {"max_abs": p["max_abs"], "max_rel": p["max_rel"], "allclose": p["allclose"],
                                 "boxes_equal": p["boxes_equal"], "frames": p["frames"], "outputs": {**p["preprocess"],
-                                **p["model"]}},
-                     "opset": manifest["opset"], "exporters": manifest["exporters"]})
+                                **p["model"]}, "lower_precision": p.get("lower_precision")},
+                     "opset": manifest["opset"], "exporters": manifest["exporters"],
+                     "precision": manifest["precision"]})
         return
     console.print(f"{out}: preprocess.onnx ({manifest['files']['preprocess.onnx']['bytes'] / 1e6:.2f} MB), "
                   f"model.onnx ({manifest['files']['model.onnx']['bytes'] / 1e6:.2f} MB), manifest.json; opset {opset}")
     console.print(f"parity on {p['frames']} simulated frames: max |onnx - torch| {p['max_abs']:.2e}, max rel "
                   f"{p['max_rel']:.2e}, allclose {p['allclose']}, final boxes equal {p['boxes_equal']} ({p['boxes']} boxes)")
+    lower = p.get("lower_precision")
+    if lower:
+        calib = manifest["precision"]["calibration"]
+        console.print(f"{lower['precision']} detector against the fp32 torch model: score error max "
+                      f"{lower['score_max_abs']:.3g} (bound {lower['bounds']['score_atol']}), box agreement "
+                      f"{lower['box_agreement']} ({lower['boxes_matched']} of {lower['boxes_torch']} torch / "
+                      f"{lower['boxes_onnx']} bundle boxes; bound {lower['bounds']['box_agreement']})"
+                      + (f"; calibrated on {calib['frames']} frames of {calib['dataset']}" if calib else ""))
     if "reference" in manifest:
         console.print(f"{manifest['reference']['frames']} reference frames stored (edgeradar-runtime check {out})")
 

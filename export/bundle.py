@@ -45,14 +45,16 @@ from edgeradar.train.checkpoint import load_checkpoint, model_from_checkpoint
 from edgeradar_runtime.bundle_format import (
     DEFAULT_MAX_POINTS, FORMAT_NAME, FORMAT_VERSION, MANIFEST, MODEL_GRAPH, MODEL_INPUTS, MODEL_OUTPUTS,
     POINT_INPUT_COLUMNS, POINT_INPUTS, POINT_OUTPUTS, PREPROCESS_GRAPH, TENSOR_INPUT, TENSOR_OUTPUTS,
-    box_coding_entry, file_entry,
+    DEFAULT_PRECISION, box_coding_entry, file_entry, precision_entry,
 )
 from edgeradar_runtime import write_reference
 
+from .calibration import DEFAULT_CALIBRATION_FRAMES, calibration_frames
 from .fp16 import FP16_TOLERANCE, fp16_weights
 from .onnx_export import DEFAULT_OPSET, PREFERRED_EXPORTER, ExportError, ParityError, export_module
 from .parity import BOX_ATOL, check_parity, parity_frames
-from .reference import REFERENCE_SEED, default_reference_frames, point_reference, tensor_reference
+from .precision import PRECISION_METHODS, Precision
+from .reference import REFERENCE_SEED, default_reference_frames, onnx_detector, point_reference, tensor_reference
 
 
 def checkpoint_axes(ckpt: dict) -> RadarAxes:
@@ -90,26 +92,59 @@ def _io(path: Path) -> dict:
 
 
 def _write_reference(folder: Path, ckpt: dict, axes, n: int, history_frames: int | None, max_points: int,
-                     boxes_atol: float) -> dict:
-    """Simulated reference frames with the torch side's boxes, written into ``folder``; the manifest entry."""
+                     boxes_atol: float, precision: Precision) -> dict:
+    """Simulated reference frames with the training side's boxes, written into ``folder``; the manifest entry.
+
+    The boxes are the torch Predictor's; for a lower-precision bundle the torch
+    preprocessing's and the bundle's own detector graph's in onnxruntime (the torch model's
+    float32 boxes are not what that graph gives; what ``check`` tells is that a runtime
+    reproduces the graph).
+    """
     kind = ckpt["preprocess"]["kind"]
+    detector, whose = None, "the torch Predictor"
+    if precision.bounds is not None:
+        detector = onnx_detector(folder / MODEL_GRAPH, ckpt)
+        whose = f"the torch preprocessing and the {precision.name} {MODEL_GRAPH} in onnxruntime"
     if kind == "tensor":
-        frames, expected = tensor_reference(ckpt, axes, n)
-        source = f"simulated tensors (seeds {REFERENCE_SEED}..{REFERENCE_SEED + n - 1}); boxes of the torch Predictor"
+        frames, expected = tensor_reference(ckpt, axes, n, detector)
+        source = f"simulated tensors (seeds {REFERENCE_SEED}..{REFERENCE_SEED + n - 1}); boxes of {whose}"
     else:
-        frames, expected = point_reference(ckpt, n, history_frames, max_points)
-        source = f"one simulated sequence (seed {REFERENCE_SEED}); boxes of the torch Predictor"
+        frames, expected = point_reference(ckpt, n, history_frames, max_points, detector)
+        source = f"one simulated sequence (seed {REFERENCE_SEED}); boxes of {whose}"
     return write_reference(folder, kind, frames, expected, boxes_atol, source)
+
+
+def _parity_summary(parity: dict) -> str:
+    lower = parity.get("lower_precision")
+    if lower is None:
+        return f"max_abs {parity['max_abs']:.3g}, max_rel {parity['max_rel']:.3g}, boxes_equal {parity['boxes_equal']}"
+    pre_ok = all(d["allclose"] for d in parity["preprocess"].values())
+    b = lower["bounds"]
+    return (f"{lower['precision']} detector: score error {lower['score_max_abs']:.3g} (bound {b['score_atol']}), "
+            f"box agreement {lower['box_agreement']} (bound {b['box_agreement']}); preprocessing allclose {pre_ok}")
 
 
 def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAULT_OPSET, fp16: bool = False,
                   force: bool = False, max_points: int = DEFAULT_MAX_POINTS, exporters: dict | None = None,
-                  parity_seeds: tuple[int, ...] = (0, 1, 2), reference_frames: int | None = None) -> dict:
+                  parity_seeds: tuple[int, ...] = (0, 1, 2), reference_frames: int | None = None,
+                  precision: str = DEFAULT_PRECISION, calibration: str | Path | None = None,
+                  calibration_frame_count: int | None = None, cache_dir=None, calib_default: bool = False) -> dict:
     """Write the bundle of ``checkpoint`` to ``out``; returns the manifest (parity included).
 
     ``reference_frames``: input frames stored with the torch side's boxes for
     ``edgeradar-runtime check`` (``None``: 6 for point bundles, 0 for tensor bundles).
+    ``precision``: the detector graph's (:mod:`.precision`); ``int8`` calibrates on
+    ``calibration_frame_count`` frames of ``calibration`` (default: the checkpoint's training
+    dataset; :mod:`.calibration`, preprocessed through ``cache_dir`` as ``edgeradar train``).
     """
+    prec = PRECISION_METHODS.get(precision)
+    if fp16 and prec.name != DEFAULT_PRECISION:
+        raise ExportError(f"export: --fp16 (float16 weights, float32 compute) and --precision {prec.name} exclude "
+                          f"each other")
+    if not prec.needs_calibration and (calibration is not None or calibration_frame_count is not None):
+        raise ExportError(f"export: --calibration / --calibration-frames apply to --precision "
+                          f"{' / '.join(n for n in PRECISION_METHODS if PRECISION_METHODS.get(n).needs_calibration)}, "
+                          f"not {prec.name}")
     out = check_output(out, force, [checkpoint])  # before anything is read
     ckpt = load_checkpoint(checkpoint)
     if not 7 <= opset <= 25:
@@ -122,6 +157,10 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
         raise ExportError(f"export: --reference-frames {reference_frames!r}; expected an integer >= 0")
     model = model_from_checkpoint(ckpt, str(checkpoint))
     roi = Roi.from_dict(ckpt["model"]["roi"])
+    calib, calib_record = None, None
+    if prec.needs_calibration:  # before any graph is written: a missing folder fails fast
+        calib, calib_record = calibration_frames(ckpt, calibration, calibration_frame_count or
+                                                 DEFAULT_CALIBRATION_FRAMES, cache_dir, calib_default)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = make_temporary_dir(out)
     try:
@@ -148,6 +187,10 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
         if fp16:
             onnx.save(fp16_weights(onnx.load(str(tmp / MODEL_GRAPH))), str(tmp / MODEL_GRAPH))
             onnx.checker.check_model(str(tmp / MODEL_GRAPH), full_check=True)
+        details = {}
+        if prec.convert:
+            details = prec.convert(tmp / MODEL_GRAPH, calib)
+            onnx.checker.check_model(str(tmp / MODEL_GRAPH), full_check=True)
         facts = {
             "edgeradar_format": f"{FORMAT_NAME}/{FORMAT_VERSION}", "edgeradar_version": __version__,
             "model": ckpt["model"]["name"], "class": ckpt["class"], "features": ckpt["model"]["features"],
@@ -156,9 +199,10 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
         }
         _set_metadata(tmp / PREPROCESS_GRAPH, {**facts, "graph": "preprocess"})
         _set_metadata(tmp / MODEL_GRAPH, {**facts, "graph": "model", "anchors": ckpt["model"]["anchors"],
-                                           "postprocess": ckpt["postprocess"], "fp16_weights": fp16})
+                                           "postprocess": ckpt["postprocess"], "fp16_weights": fp16,
+                                           "precision": prec.name})
         parity = check_parity(pre, model, tmp / PREPROCESS_GRAPH, tmp / MODEL_GRAPH, ckpt, frames,
-                              FP16_TOLERANCE if fp16 else None)
+                              FP16_TOLERANCE if fp16 else None, (prec.name, prec.bounds) if prec.bounds else None)
         history_frames = point_config(spec["method"], **spec["params"]).frames if spec["kind"] == "points" else None
         manifest = {
             "format": FORMAT_NAME, "format_version": FORMAT_VERSION,
@@ -178,19 +222,19 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
             "opset": opset, "exporters": {"preprocess": exporters[spec["kind"]], "model": exporters["model"]},
             "versions": {"edgeradar": __version__, "torch": str(torch.__version__), "onnx": onnx.__version__,
                          "onnxruntime": onnxruntime.__version__},
+            "precision": precision_entry(prec.name, details, calib_record),
             "parity": parity,
             "files": {name: file_entry(tmp / name) for name in (PREPROCESS_GRAPH, MODEL_GRAPH)},
         }
         if reference_frames:
             manifest["reference"] = _write_reference(tmp, ckpt, axes, reference_frames, history_frames, max_points,
-                                                     FP16_TOLERANCE["boxes_atol"] if fp16 else BOX_ATOL)
+                                                     FP16_TOLERANCE["boxes_atol"] if fp16 else BOX_ATOL, prec)
         write_json(tmp / MANIFEST, manifest)
         if not parity["ok"]:
             failed = out.with_name(out.name + ".failed")
             shutil.rmtree(failed, ignore_errors=True)
             os.replace(tmp, failed)
-            raise ParityError(f"export: parity failed (max_abs {parity['max_abs']:.3g}, max_rel {parity['max_rel']:.3g}, "
-                              f"boxes_equal {parity['boxes_equal']}); files kept in {failed}")
+            raise ParityError(f"export: parity failed ({_parity_summary(parity)}); files kept in {failed}")
         replace_dir(tmp, out)
         return manifest
     except BaseException:

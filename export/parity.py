@@ -22,7 +22,7 @@ from edgeradar.preprocess.point_methods import point_config
 from edgeradar.sim import SceneModel, SequenceScene, TensorRenderer, render_points, weather_model
 from edgeradar.sim.config import PointSensorModel
 from edgeradar.sim.dataset import frame_rng, scene_rng
-from edgeradar_runtime import AnchorSpec, Frame, PostProcess, pack_frames, postprocess
+from edgeradar_runtime import AnchorSpec, Frame, PostProcess, pack_frames, postprocess, sigmoid
 from edgeradar_runtime.bundle_format import MODEL_OUTPUTS, POINT_INPUTS, POINT_OUTPUTS, TENSOR_INPUT, TENSOR_OUTPUTS
 
 from .onnx_export import onnx_session
@@ -118,9 +118,57 @@ def _boxes_equal(a: dict, b: dict, atol: float = BOX_ATOL) -> bool:
     return all(np.allclose(a[k], b[k], atol=atol, rtol=0) for k in ("boxes", "velocities", "scores"))
 
 
+def matched_boxes(a: np.ndarray, b: np.ndarray, match_m: float) -> int:
+    """Boxes of ``a`` paired with boxes of ``b`` (greedy, nearest BEV centres first) within ``match_m``."""
+    if not len(a) or not len(b):
+        return 0
+    d = np.hypot(a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1])
+    used_a, used_b, n = set(), set(), 0
+    for i, j in zip(*np.unravel_index(np.argsort(d, axis=None), d.shape)):
+        if d[i, j] > match_m:
+            break
+        if i not in used_a and j not in used_b:
+            used_a.add(i), used_b.add(j)
+            n += 1
+    return n
+
+
+class _LowerPrecision:
+    """What a lower-precision detector graph is held to (:class:`.precision.LowerPrecisionBounds`)."""
+
+    def __init__(self, name: str, bounds):
+        self.name, self.bounds = name, bounds
+        self.score_max, self.score_sum, self.anchors = 0.0, 0.0, 0
+        self.matched, self.boxes_torch, self.boxes_onnx, self.larger = 0, 0, 0, 0
+
+    def add(self, o_logits, t_logits, o_boxes: dict, t_boxes: dict) -> None:
+        err = np.abs(sigmoid(np.asarray(o_logits, np.float64)) - sigmoid(np.asarray(t_logits, np.float64)))
+        self.score_max = max(self.score_max, float(err.max()) if err.size else 0.0)
+        self.score_sum, self.anchors = self.score_sum + float(err.sum()), self.anchors + err.size
+        self.matched += matched_boxes(o_boxes["boxes"], t_boxes["boxes"], self.bounds.match_m)
+        self.boxes_onnx += len(o_boxes["scores"])
+        self.boxes_torch += len(t_boxes["scores"])
+        self.larger += max(len(o_boxes["scores"]), len(t_boxes["scores"]))
+
+    def result(self) -> dict:
+        agreement = self.matched / self.larger if self.larger else None   # null: neither side kept a box
+        ok = self.score_max <= self.bounds.score_atol and (agreement is None or agreement >= self.bounds.box_agreement)
+        return {"precision": self.name, "score_max_abs": self.score_max,
+                "score_mean_abs": self.score_sum / max(self.anchors, 1), "box_agreement": agreement,
+                "boxes_matched": self.matched, "boxes_torch": self.boxes_torch, "boxes_onnx": self.boxes_onnx,
+                "bounds": self.bounds.to_dict(), "ok": bool(ok)}
+
+
 def check_parity(pre_module, model, pre_path, model_path, ckpt: dict, frames: list[dict],
-                 tolerance: dict | None = None) -> dict:
-    """Compare graphs and torch modules on ``frames``; ``tolerance`` overrides the model graph's."""
+                 tolerance: dict | None = None, lower_precision: tuple | None = None) -> dict:
+    """Compare graphs and torch modules on ``frames``; ``tolerance`` overrides the model graph's.
+
+    ``lower_precision`` = ``(name, LowerPrecisionBounds)`` for an fp16 / int8 detector graph:
+    its raw outputs are reported but not held to ``allclose``; it must keep the scores within
+    the bounds' ``score_atol`` and the torch model's boxes (``box_agreement``), reported under
+    ``lower_precision``. The preprocessing graph keeps the float32 tolerances.
+    """
+    lower = _LowerPrecision(*lower_precision) if lower_precision else None
     tol = {"atol": ATOL, "rtol": RTOL, "boxes_atol": BOX_ATOL, **(tolerance or {})}
     pre_sess, model_sess = onnx_session(pre_path), onnx_session(model_path)
     spec = AnchorSpec.from_dict(ckpt["model"]["anchors"])
@@ -150,10 +198,17 @@ def check_parity(pre_module, model, pre_path, model_path, ckpt: dict, frames: li
         b = postprocess(t_model[0], t_model[1], t_model[2], spec, post)
         boxes_equal &= _boxes_equal(a, b, tol["boxes_atol"])
         n_boxes += len(b["scores"])
+        if lower:
+            lower.add(o_model[0], t_model[0], a, b)
     every = list(pre_acc.values()) + list(model_acc.values())
     allclose = all(d["allclose"] for d in every)
-    return {"frames": len(frames), "preprocess": pre_acc, "model": model_acc,
-            "max_abs": max(d["max_abs"] for d in every), "max_rel": max(d["max_rel"] for d in every),
-            "allclose": allclose, "boxes_equal": bool(boxes_equal), "boxes": n_boxes,
-            "tolerance": {"preprocess": {"atol": ATOL, "rtol": RTOL}, "model": tol},
-            "ok": bool(allclose and boxes_equal)}
+    out = {"frames": len(frames), "preprocess": pre_acc, "model": model_acc,
+           "max_abs": max(d["max_abs"] for d in every), "max_rel": max(d["max_rel"] for d in every),
+           "allclose": allclose, "boxes_equal": bool(boxes_equal), "boxes": n_boxes,
+           "tolerance": {"preprocess": {"atol": ATOL, "rtol": RTOL}, "model": tol},
+           "ok": bool(allclose and boxes_equal)}
+    if lower:
+        out["lower_precision"] = lower.result()
+        out["tolerance"]["model"] = {"lower_precision": lower.bounds.to_dict()}
+        out["ok"] = bool(all(d["allclose"] for d in pre_acc.values()) and out["lower_precision"]["ok"])
+    return out

@@ -58,6 +58,14 @@ POINT_INPUT_COLUMNS = ("x", "y", "z", "rcs", "v_r")
 POINT_OUTPUT_COLUMNS = ("x", "y", "z", "v_r", "rcs", "rho", "dt")
 DEFAULT_MAX_POINTS = 1024          # points per frame a point graph holds (an ARS548 frame: at most 800)
 
+# The manifest's ``precision`` entry (``edgeradar export --precision``): {"name": one of
+# PRECISIONS, "graphs": {PREPROCESS_GRAPH: .., MODEL_GRAPH: ..}, "details": {..},
+# "calibration": {..} or null}. Only the detector graph changes precision; every graph's
+# inputs and outputs stay as listed above (float32), so a runtime runs any of them unchanged.
+# A bundle written before the entry existed computes in float32 (``--fp16`` stored weights only).
+PRECISIONS = ("fp32", "fp16", "int8")
+DEFAULT_PRECISION = "fp32"
+
 BOX_COLUMNS = ("x", "y", "z", "l", "w", "h", "yaw")
 BOX_CODE = ("tx", "ty", "tz", "tl", "tw", "th", "tyaw", "vx", "vy")
 DIR_OFFSET = math.pi / 4           # OpenPCDet's dir_offset for two-bin direction classification
@@ -149,6 +157,17 @@ def decode(deltas: np.ndarray, anchors: np.ndarray, dir_bins: np.ndarray | None 
 def box_coding_entry() -> dict:
     """The manifest's ``box_coding`` entry: what :func:`decode` assumes, written down for other runtimes."""
     return {"code": list(BOX_CODE), "kind": "residual", "dir_offset": DIR_OFFSET, "dir_bins": DIR_BINS}
+
+
+def precision_entry(name: str, details: dict, calibration: dict | None) -> dict:
+    """The manifest's ``precision`` entry."""
+    return {"name": name, "graphs": {PREPROCESS_GRAPH: DEFAULT_PRECISION, MODEL_GRAPH: name},
+            "details": details, "calibration": calibration}
+
+
+def bundle_precision(manifest: dict) -> str:
+    """The detector graph's precision (``fp32`` for bundles written before the entry existed)."""
+    return manifest.get("precision", {}).get("name", DEFAULT_PRECISION)
 
 
 def reference_frame_name(index: int) -> str:
@@ -267,6 +286,10 @@ def validate_manifest(manifest, where: str) -> dict:
     _check_box_coding(_need(manifest, "box_coding", dict, where), where)
     check_postprocess(_need(manifest, "postprocess", dict, where), where)
     _need(manifest, "class", str, where)
+    if "precision" in manifest:
+        name = _need(_need(manifest, "precision", dict, where), "name", str, f"{where}: precision")
+        if name not in PRECISIONS:
+            raise BundleError(f"{where}: precision {name!r}; this runtime knows {', '.join(PRECISIONS)}")
     if "reference" in manifest:
         ref = _need(manifest, "reference", dict, where)
         _need(ref, "frames", "int", f"{where}: reference")

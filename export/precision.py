@@ -1,0 +1,190 @@
+"""``edgeradar export --precision fp32|fp16|int8``: the detector graph's arithmetic.
+
+Only the detector graph (``model.onnx``) changes precision. The preprocessing graphs (P3DP,
+percentile, CA-CFAR, MF-KDE and the other point methods) stay float32 and keep the strict
+parity check: they choose which points exist (a top-k of powers, a density threshold, cell
+indices), so a rounding there is a different point cloud, not a slightly different number,
+and they hold no learned weights to gain from. Inside the detector the pillarization (cell
+indices from coordinates, the pillar table, its sort and scatter) stays float32 too; what
+changes is the learned part: the convolutions, linear maps and attention products and what
+follows them.
+
+- ``fp32``: the exported graph as it is (the default).
+- ``fp16``: onnxruntime's own float16 converter (``onnxruntime.transformers.float16``, the
+  one onnxconverter-common ships; no extra dependency) with the graph's inputs and outputs
+  kept float32. Converted: every node that takes, directly or through other nodes, the
+  output of a convolution, linear map or matrix product (:data:`WEIGHTED_OPS`); not the
+  pillarization before them (coordinates of 100 m in float16 are 0.06 m apart), nor
+  scatters that add (onnxruntime's CPU kernels refuse float16 there).
+- ``int8``: onnxruntime's static quantization (``onnxruntime.quantization.quantize_static``)
+  in the QDQ format: int8 weights per output channel, uint8 activations with ranges
+  calibrated (min-max) on detector inputs of training frames (:mod:`.calibration`), for the
+  :data:`WEIGHTED_OPS`; onnxruntime fuses each QuantizeLinear / DequantizeLinear pair
+  around a convolution into ``QLinearConv`` when it loads the graph.
+
+Lower precisions cannot meet float32's parity tolerances; their check is
+:data:`LOWER_PRECISION_BOUNDS` (:func:`.parity.check_parity`), reported under
+``parity.lower_precision``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import logging
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import onnx
+
+from edgeradar.registry import Registry
+from edgeradar_runtime.bundle_format import DEFAULT_PRECISION, MODEL_INPUTS, PRECISIONS
+
+WEIGHTED_OPS = ("Conv", "ConvTranspose", "Gemm", "MatMul")
+QUANTIZED_OPS = ("QuantizeLinear", "DequantizeLinear", "QLinearConv", "QLinearMatMul", "ConvInteger",
+                 "MatMulInteger", "DynamicQuantizeLinear")
+
+
+@dataclasses.dataclass(frozen=True)
+class LowerPrecisionBounds:
+    """What export requires of a lower-precision detector against the float32 torch model.
+
+    ``score_atol``: largest difference of any anchor's score (sigmoid of ``cls_logits``) on
+    the parity frames; ``box_agreement``: the share of boxes both sides find, a box of one
+    side matched to a box of the other whose BEV centre lies within ``match_m`` (greedy, by
+    distance), over the larger of the two box counts.
+    """
+
+    score_atol: float
+    box_agreement: float
+    match_m: float = 0.5
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class Precision:
+    """One ``--precision``: how the detector graph is rewritten and what its parity check requires."""
+
+    name: str
+    convert: Callable[[Path, list | None], dict] | None   # rewrites model.onnx in place; returns the details
+    needs_calibration: bool
+    bounds: LowerPrecisionBounds | None                  # None: float32 parity tolerances
+    description: str
+
+
+@contextlib.contextmanager
+def _quiet_quantizer():
+    """onnxruntime's quantizer logs advice on the root logger ('consider pre-processing'); errors still raise."""
+    root = logging.getLogger()
+    level = root.level
+    root.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        root.setLevel(level)
+
+
+def _weighted_descendants(graph: onnx.GraphProto) -> set[str]:
+    """Names of the nodes that are weighted ops or read (transitively) what one wrote (graph nodes are topologically sorted)."""
+    tainted: set[str] = set()
+    names = set()
+    for node in graph.node:
+        if node.op_type in WEIGHTED_OPS or any(i in tainted for i in node.input):
+            names.add(node.name)
+            tainted.update(node.output)
+    return names
+
+
+def _adds_by_scatter(node: onnx.NodeProto) -> bool:
+    if node.op_type not in ("ScatterND", "ScatterElements"):
+        return False
+    reduction = next((a.s.decode() for a in node.attribute if a.name == "reduction"), "none")
+    return reduction != "none"
+
+
+def _sort_topologically(graph: onnx.GraphProto) -> None:
+    """Reorder ``graph.node`` so every node follows its inputs' producers (the converter appends its casts)."""
+    ready = {i.name for i in graph.input} | {i.name for i in graph.initializer} | {""}
+    pending, ordered = list(graph.node), []
+    while pending:
+        rest = [n for n in pending if not all(i in ready for i in n.input)]
+        placed = [n for n in pending if all(i in ready for i in n.input)]
+        if not placed:
+            raise ValueError(f"graph has a cycle or an unknown input at node {rest[0].name}")
+        for n in placed:
+            ready.update(n.output)
+        ordered += placed
+        pending = rest
+    del graph.node[:]
+    graph.node.extend(ordered)
+
+
+def to_fp16(model_path: Path, calibration: list | None = None) -> dict:
+    from onnxruntime.transformers.float16 import DEFAULT_OP_BLOCK_LIST, convert_float_to_float16
+
+    model = onnx.load(str(model_path))
+    convert = _weighted_descendants(model.graph)
+    block = [n.name for n in model.graph.node if n.name not in convert or _adds_by_scatter(n)]
+    half = convert_float_to_float16(model, keep_io_types=True, node_block_list=block,
+                                    op_block_list=list(DEFAULT_OP_BLOCK_LIST))
+    _sort_topologically(half.graph)
+    del half.graph.value_info[:]  # the converter leaves some stale (float32 where it wrote float16); inferred anew
+    onnx.save(half, str(model_path))
+    return {"converter": "onnxruntime.transformers.float16 (keep_io_types)",
+            "nodes_float16": len(model.graph.node) - len(block), "nodes_float32": len(block)}
+
+
+def _calibration_reader(frames: list[np.ndarray]):
+    """onnxruntime's CalibrationDataReader over detector inputs (``(N, C)`` float32 point arrays)."""
+    from onnxruntime.quantization import CalibrationDataReader
+
+    class Frames(CalibrationDataReader):
+        def __init__(self):
+            self._it = iter(frames)
+
+        def get_next(self):
+            pts = next(self._it, None)
+            if pts is None:
+                return None
+            pts = np.ascontiguousarray(pts, dtype=np.float32)
+            return {MODEL_INPUTS[0]: pts, MODEL_INPUTS[1]: np.ones(len(pts), dtype=bool)}
+
+    return Frames()
+
+
+def to_int8(model_path: Path, calibration: list | None = None) -> dict:
+    from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
+
+    if not calibration:
+        raise ValueError("int8 quantization needs calibration frames")
+    out = model_path.with_name(model_path.stem + ".int8.onnx")
+    with _quiet_quantizer():
+        quantize_static(str(model_path), str(out), _calibration_reader(calibration), quant_format=QuantFormat.QDQ,
+                        op_types_to_quantize=list(WEIGHTED_OPS), per_channel=True,
+                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                        calibrate_method=CalibrationMethod.MinMax)
+    out.replace(model_path)
+    ops = [n.op_type for n in onnx.load(str(model_path), load_external_data=False).graph.node]
+    return {"quantizer": "onnxruntime.quantization.quantize_static", "format": "QDQ",
+            "weights": "int8, per output channel", "activations": "uint8, per tensor",
+            "calibration_method": "MinMax", "op_types": list(WEIGHTED_OPS),
+            "quantize_nodes": ops.count("QuantizeLinear")}
+
+
+PRECISION_METHODS: Registry[Precision] = Registry("precision")
+PRECISION_METHODS.register("fp32", Precision("fp32", None, False, None, "float32 throughout"))
+PRECISION_METHODS.register("fp16", Precision(
+    "fp16", to_fp16, False, LowerPrecisionBounds(score_atol=0.02, box_agreement=0.9),
+    "float16 detector after the pillarization; inputs, outputs and the pillarization float32"))
+PRECISION_METHODS.register("int8", Precision(
+    "int8", to_int8, True, LowerPrecisionBounds(score_atol=0.1, box_agreement=0.7),
+    "static int8 (QDQ) convolutions, linear maps and matrix products, calibrated on training frames"))
+assert PRECISION_METHODS.names() == PRECISIONS and DEFAULT_PRECISION in PRECISIONS  # one list of names
+
+
+def quantized_op_count(model_path: str | Path) -> int:
+    """Nodes of onnxruntime's quantized op types in a graph (0 for a float graph)."""
+    return sum(n.op_type in QUANTIZED_OPS for n in onnx.load(str(model_path), load_external_data=False).graph.node)

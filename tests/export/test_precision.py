@@ -1,0 +1,206 @@
+"""edgeradar export --precision fp32|fp16|int8: option errors, calibration, manifest, quantized graphs, runtimes."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import pytest
+
+from edgeradar.export.calibration import calibration_folder, calibration_frames
+from edgeradar.export.onnx_export import ExportError, ParityError
+from edgeradar.export.parity import matched_boxes
+from edgeradar.export.precision import PRECISION_METHODS, QUANTIZED_OPS, quantized_op_count
+from edgeradar_runtime import BundleError, Pipeline, check_bundle, clib
+from edgeradar_runtime.bundle_format import PRECISIONS, bundle_precision, validate_manifest
+
+from ..faults.cli_helpers import assert_one_error_line, run_cli
+
+
+# ---------------------------------------------------------------------------------------- fast: option errors
+
+def test_unknown_precision_is_one_error_line(tmp_path):
+    ran = run_cli("export", tmp_path / "model.pt", "--precision", "fp8")
+    assert_one_error_line(ran, "unknown precision 'fp8'", "fp32, fp16, int8")
+
+
+@pytest.mark.parametrize("args, needle", [
+    (("--calibration", "somewhere"), "--calibration / --calibration-frames apply to --precision int8, not fp32"),
+    (("--precision", "fp16", "--calibration-frames", "8"), "apply to --precision int8, not fp16"),
+    (("--precision", "int8", "--fp16"), "--fp16 (float16 weights, float32 compute) and --precision int8"),
+])
+def test_options_of_another_precision_are_refused(tmp_path, args, needle):
+    assert_one_error_line(run_cli("export", tmp_path / "model.pt", *args), needle)
+
+
+def test_calibration_folder_missing_names_the_path(tmp_path):
+    recorded = {"training": {"dataset": str(tmp_path / "gone")}}
+    with pytest.raises(ExportError, match=r"calibration folder \(the checkpoint's training dataset\) .*gone not found"):
+        calibration_folder(recorded, None)
+    with pytest.raises(ExportError, match=r"--calibration folder .*elsewhere not found"):
+        calibration_folder(recorded, tmp_path / "elsewhere")
+    with pytest.raises(ExportError, match="records no training dataset; pass --calibration DIR"):
+        calibration_folder({"training": {}}, None)
+    assert calibration_folder(recorded, tmp_path) == tmp_path
+
+
+def test_registry_names_are_the_bundle_formats():
+    assert PRECISION_METHODS.names() == PRECISIONS
+    assert [PRECISION_METHODS.get(n).needs_calibration for n in PRECISIONS] == [False, False, True]
+
+
+def test_manifest_precision_is_checked_and_old_bundles_read_as_fp32(runtime_free_manifest):
+    assert bundle_precision(runtime_free_manifest) == "fp32"
+    validate_manifest({**runtime_free_manifest, "precision": {"name": "int8"}}, "m")
+    with pytest.raises(BundleError, match="precision 'int4'; this runtime knows fp32, fp16, int8"):
+        validate_manifest({**runtime_free_manifest, "precision": {"name": "int4"}}, "m")
+
+
+def test_boxes_are_matched_one_to_one_within_the_distance():
+    a = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0]])
+    b = np.array([[0.1, 0.0], [0.2, 0.0], [10.4, 0.0]])
+    assert matched_boxes(a, b, 0.5) == 2   # the second box near the origin has no partner left
+    assert matched_boxes(a, b, 0.05) == 0
+    assert matched_boxes(a, np.zeros((0, 7)), 0.5) == 0
+
+
+@pytest.fixture
+def runtime_free_manifest():
+    """A minimal valid manifest (no graphs needed: validate_manifest reads only the entries)."""
+    from edgeradar_runtime.bundle_format import FORMAT_NAME, FORMAT_VERSION, box_coding_entry
+
+    return {"format": FORMAT_NAME, "format_version": FORMAT_VERSION,
+            "files": {"preprocess.onnx": {"sha256": "0"}, "model.onnx": {"sha256": "0"}},
+            "preprocess": {"graph": "preprocess.onnx", "kind": "points", "frames": 5, "max_points": 1024},
+            "model": {"graph": "model.onnx", "features": ["x", "y"]}, "anchors": {},
+            "box_coding": box_coding_entry(), "class": "Sedan",
+            "postprocess": {"score_threshold": 0.3, "nms_iou": 0.1, "pre_nms_max": 100, "post_nms_max": 50}}
+
+
+# ---------------------------------------------------------------------------------------- slow: real exports
+
+@pytest.fixture(scope="module")
+def int8_bundle(runtime_point_bundle, tmp_path_factory):
+    """The runtime tests' point checkpoint (a threshold that keeps boxes) exported at int8, calibrated on 4 frames."""
+    from edgeradar.export.bundle import export_bundle
+
+    out = tmp_path_factory.mktemp("int8") / "bundle"
+    export_bundle(runtime_point_bundle.parent / "checkpoint.pt", out, precision="int8", calibration_frame_count=4,
+                  cache_dir=tmp_path_factory.mktemp("calib_cache"))
+    return out
+
+
+@pytest.mark.slow
+def test_int8_manifest_records_precision_and_calibration(int8_bundle, runtime_point_bundle):
+    from edgeradar.train.checkpoint import load_checkpoint
+
+    m = json.loads((int8_bundle / "manifest.json").read_text())
+    p = m["precision"]
+    assert p["name"] == "int8" and p["graphs"] == {"preprocess.onnx": "fp32", "model.onnx": "int8"}
+    assert p["details"]["format"] == "QDQ" and p["details"]["calibration_method"] == "MinMax"
+    trained_on = load_checkpoint(runtime_point_bundle.parent / "checkpoint.pt")["training"]["dataset"]
+    assert p["calibration"]["dataset"] == trained_on
+    assert p["calibration"]["frames"] == p["calibration"]["frames_requested"] == 4
+    lower = m["parity"]["lower_precision"]
+    assert m["parity"]["ok"] and lower["ok"] and lower["precision"] == "int8"
+    assert lower["boxes_torch"] > 0 and lower["box_agreement"] >= lower["bounds"]["box_agreement"]
+    assert all(d["allclose"] for d in m["parity"]["preprocess"].values())  # preprocessing stays exact
+    meta = {e.key: e.value for e in onnx.load(str(int8_bundle / "model.onnx")).metadata_props}
+    assert meta["precision"] == "int8"  # a bare model.onnx says what it is
+
+
+@pytest.mark.slow
+def test_int8_detector_holds_quantized_ops_and_onnxruntime_fuses_them(int8_bundle, tmp_path):
+    ops = Counter(n.op_type for n in onnx.load(str(int8_bundle / "model.onnx")).graph.node)
+    assert ops["QuantizeLinear"] > 0 and ops["DequantizeLinear"] > 0 and ops["Conv"] > 0
+    assert quantized_op_count(int8_bundle / "model.onnx") >= ops["Conv"]
+    int8_weights = [i for i in onnx.load(str(int8_bundle / "model.onnx")).graph.initializer
+                    if i.data_type == onnx.TensorProto.INT8 and len(i.dims) == 4]
+    assert len(int8_weights) >= ops["Conv"]  # every convolution's weights stored as int8
+    opts = ort.SessionOptions()
+    opts.optimized_model_filepath = str(tmp_path / "optimized.onnx")
+    ort.InferenceSession(str(int8_bundle / "model.onnx"), opts, providers=["CPUExecutionProvider"])
+    fused = Counter(n.op_type for n in onnx.load(str(tmp_path / "optimized.onnx")).graph.node)
+    assert fused["QLinearConv"] > 0, fused  # onnxruntime runs integer convolutions, not float ones
+    assert not set(QUANTIZED_OPS) & set(Counter(n.op_type for n in onnx.load(
+        str(int8_bundle / "preprocess.onnx")).graph.node))  # the preprocessing graph is not quantized
+
+
+@pytest.mark.slow
+def test_int8_bundle_runs_in_python_and_c_runtimes_with_boxes(int8_bundle):
+    from edgeradar_runtime import read_manifest, read_reference
+    from edgeradar_runtime.reference import run_frame
+
+    manifest = read_manifest(int8_bundle)
+    frames, expected = read_reference(int8_bundle, manifest)
+    pipe = Pipeline(int8_bundle)
+    dets = [run_frame(pipe, "points", f) for f in frames]
+    assert sum(len(d.scores) for d in dets) > 0
+    assert all(np.isfinite(d.boxes).all() for d in dets)
+    assert "int8" in manifest["reference"]["source"]
+    result = check_bundle(int8_bundle)
+    assert result["paths"]["python"]["ok"] and result["paths"]["python"]["boxes"] > 0
+    if clib.available():
+        assert result["paths"]["c"]["ok"] and result["paths"]["c"]["boxes"] > 0
+    else:
+        pytest.skip(f"C path not checked: {clib.unavailable_reason()}")
+
+
+@pytest.mark.slow
+def test_fp16_bundle_computes_in_float16_after_the_pillarization(runtime_point_bundle, tmp_path):
+    from edgeradar.export.bundle import export_bundle
+
+    m = export_bundle(runtime_point_bundle.parent / "checkpoint.pt", tmp_path / "b", precision="fp16")
+    assert m["precision"]["name"] == "fp16" and m["precision"]["calibration"] is None
+    assert m["parity"]["ok"] and m["parity"]["lower_precision"]["boxes_torch"] > 0
+    graph = onnx.load(str(tmp_path / "b" / "model.onnx")).graph
+    halves = [i for i in graph.initializer if i.data_type == onnx.TensorProto.FLOAT16]
+    assert halves and all(i.type.tensor_type.elem_type != onnx.TensorProto.FLOAT16
+                          for i in list(graph.input) + list(graph.output))  # inputs and outputs stay float32
+    pipe = Pipeline(tmp_path / "b")
+    from edgeradar_runtime import read_manifest, read_reference
+    from edgeradar_runtime.reference import run_frame
+
+    frames, _ = read_reference(tmp_path / "b", read_manifest(tmp_path / "b"))
+    assert sum(len(run_frame(pipe, "points", f).scores) for f in frames) > 0
+
+
+@pytest.mark.slow
+def test_lower_precision_beyond_its_bounds_fails_the_export(runtime_point_bundle, tmp_path, monkeypatch):
+    import dataclasses
+
+    from edgeradar.export import precision
+    from edgeradar.export.bundle import export_bundle
+
+    strict = dataclasses.replace(precision.PRECISION_METHODS.get("fp16"),
+                                 bounds=precision.LowerPrecisionBounds(score_atol=0.0, box_agreement=1.0))
+    monkeypatch.setitem(precision.PRECISION_METHODS._items, "fp16", strict)
+    with pytest.raises(ParityError, match=r"fp16 detector: score error .* \(bound 0.0\)"):
+        export_bundle(runtime_point_bundle.parent / "checkpoint.pt", tmp_path / "b", precision="fp16")
+    assert (tmp_path / "b.failed" / "model.onnx").is_file() and not (tmp_path / "b").exists()
+
+
+@pytest.mark.slow
+def test_calibration_frames_are_the_training_frames_preprocessed(runtime_point_bundle, tmp_path):
+    from edgeradar.train.checkpoint import load_checkpoint
+    from edgeradar.train.data import load_samples
+
+    ckpt = load_checkpoint(runtime_point_bundle.parent / "checkpoint.pt")
+    frames, record = calibration_frames(ckpt, None, 3, tmp_path)
+    samples = load_samples(ckpt["training"]["dataset"], ckpt["preprocess"], tmp_path)
+    assert record["frames"] == len(frames) == 3 and record["dataset_frames"] == len(samples)
+    np.testing.assert_array_equal(frames[0], samples[0].points)
+    np.testing.assert_array_equal(frames[-1], samples[-1].points)
+    many, record = calibration_frames(ckpt, None, 10_000, tmp_path)
+    assert len(many) == len(samples) and record["frames_requested"] == 10_000  # all there are, and said so
+
+
+@pytest.mark.slow
+def test_cli_missing_calibration_folder_is_one_error_line(runtime_point_bundle, tmp_path):
+    ran = run_cli("export", runtime_point_bundle.parent / "checkpoint.pt", "--out", tmp_path / "b",
+                  "--precision", "int8", "--calibration", tmp_path / "no_such_dataset")
+    assert_one_error_line(ran, "--calibration folder", "no_such_dataset not found")
+    assert not (tmp_path / "b").exists()
