@@ -122,6 +122,34 @@ def _sort_topologically(graph: onnx.GraphProto) -> None:
     graph.node.extend(ordered)
 
 
+def _drop_float16_round_trips(graph: onnx.GraphProto) -> int:
+    """Cast(X -> float16) -> Cast(-> float32) becomes Cast(X -> float32); returns how many.
+
+    The converter casts every output of a kept-float32 node to float16 and back at the next
+    kept node: in the pillarization that rounded coordinates to float16 (0.06 m at 100 m)
+    on the way between two float32 nodes.
+    """
+    producer = {o: n for n in graph.node for o in n.output}
+    outputs = {o.name for o in graph.output}
+    rewired = 0
+    for node in graph.node:
+        first = producer.get(node.input[0]) if node.op_type == "Cast" else None
+        if first is None or first.op_type != "Cast":
+            continue
+        if _cast_to(first) == onnx.TensorProto.FLOAT16 and _cast_to(node) == onnx.TensorProto.FLOAT:
+            node.input[0] = first.input[0]
+            rewired += 1
+    used = {i for n in graph.node for i in n.input} | outputs
+    keep = [n for n in graph.node if n.op_type != "Cast" or any(o in used for o in n.output)]
+    del graph.node[:]
+    graph.node.extend(keep)
+    return rewired
+
+
+def _cast_to(node: onnx.NodeProto) -> int:
+    return next(a.i for a in node.attribute if a.name == "to")
+
+
 def to_fp16(model_path: Path, calibration: list | None = None) -> dict:
     from onnxruntime.transformers.float16 import DEFAULT_OP_BLOCK_LIST, convert_float_to_float16
 
@@ -130,11 +158,14 @@ def to_fp16(model_path: Path, calibration: list | None = None) -> dict:
     block = [n.name for n in model.graph.node if n.name not in convert or _adds_by_scatter(n)]
     half = convert_float_to_float16(model, keep_io_types=True, node_block_list=block,
                                     op_block_list=list(DEFAULT_OP_BLOCK_LIST))
+    round_trips = _drop_float16_round_trips(half.graph)
     _sort_topologically(half.graph)
     del half.graph.value_info[:]  # the converter leaves some stale (float32 where it wrote float16); inferred anew
     onnx.save(half, str(model_path))
     return {"converter": "onnxruntime.transformers.float16 (keep_io_types)",
-            "nodes_float16": len(model.graph.node) - len(block), "nodes_float32": len(block)}
+            "nodes_float16": len(model.graph.node) - len(block), "nodes_float32": len(block),
+            "float16_round_trips_removed": round_trips,
+            "casts": sum(n.op_type == "Cast" for n in half.graph.node)}
 
 
 def _calibration_reader(frames: list[np.ndarray]):
