@@ -578,9 +578,10 @@ def export_cmd(
     if lower:
         calib = manifest["precision"]["calibration"]
         console.print(f"{lower['precision']} detector against the fp32 torch model: score error max "
-                      f"{lower['score_max_abs']:.3g} (bound {lower['bounds']['score_atol']}), box agreement "
-                      f"{lower['box_agreement']} ({lower['boxes_matched']} of {lower['boxes_torch']} torch / "
-                      f"{lower['boxes_onnx']} bundle boxes; bound {lower['bounds']['box_agreement']})"
+                      f"{lower['score_max_abs']:.3g} (bound {lower['bounds']['score_atol']}); confident torch "
+                      f"boxes found {lower['confident_recall']} of {lower['confident_boxes']} (bound "
+                      f"{lower['bounds']['confident_recall']}); all boxes matched {lower['boxes_matched']} of "
+                      f"{lower['boxes_torch']} torch / {lower['boxes_onnx']} bundle"
                       + (f"; calibrated on {calib['frames']} frames of {calib['dataset']}" if calib else ""))
     if "reference" in manifest:
         console.print(f"{manifest['reference']['frames']} reference frames stored (edgeradar-runtime check {out})")

@@ -121,7 +121,8 @@ def _parity_summary(parity: dict) -> str:
     pre_ok = all(d["allclose"] for d in parity["preprocess"].values())
     b = lower["bounds"]
     return (f"{lower['precision']} detector: score error {lower['score_max_abs']:.3g} (bound {b['score_atol']}), "
-            f"box agreement {lower['box_agreement']} (bound {b['box_agreement']}); preprocessing allclose {pre_ok}")
+            f"confident torch boxes found {lower['confident_recall']} of {lower['confident_boxes']} (bound "
+            f"{b['confident_recall']}); preprocessing allclose {pre_ok}")
 
 
 def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAULT_OPSET, fp16: bool = False,

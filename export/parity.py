@@ -136,27 +136,34 @@ def matched_boxes(a: np.ndarray, b: np.ndarray, match_m: float) -> int:
 class _LowerPrecision:
     """What a lower-precision detector graph is held to (:class:`.precision.LowerPrecisionBounds`)."""
 
-    def __init__(self, name: str, bounds):
-        self.name, self.bounds = name, bounds
+    def __init__(self, name: str, bounds, score_threshold: float):
+        self.name, self.bounds, self.confident_score = name, bounds, score_threshold + bounds.score_atol
         self.score_max, self.score_sum, self.anchors = 0.0, 0.0, 0
         self.matched, self.boxes_torch, self.boxes_onnx, self.larger = 0, 0, 0, 0
+        self.confident, self.confident_found = 0, 0
 
     def add(self, o_logits, t_logits, o_boxes: dict, t_boxes: dict) -> None:
         err = np.abs(sigmoid(np.asarray(o_logits, np.float64)) - sigmoid(np.asarray(t_logits, np.float64)))
         self.score_max = max(self.score_max, float(err.max()) if err.size else 0.0)
         self.score_sum, self.anchors = self.score_sum + float(err.sum()), self.anchors + err.size
-        self.matched += matched_boxes(o_boxes["boxes"], t_boxes["boxes"], self.bounds.match_m)
+        m = self.bounds.match_m
+        self.matched += matched_boxes(o_boxes["boxes"], t_boxes["boxes"], m)
         self.boxes_onnx += len(o_boxes["scores"])
         self.boxes_torch += len(t_boxes["scores"])
         self.larger += max(len(o_boxes["scores"]), len(t_boxes["scores"]))
+        confident = np.asarray(t_boxes["boxes"])[np.asarray(t_boxes["scores"]) >= self.confident_score]
+        self.confident += len(confident)
+        self.confident_found += matched_boxes(confident, o_boxes["boxes"], m)
 
     def result(self) -> dict:
         agreement = self.matched / self.larger if self.larger else None   # null: neither side kept a box
-        ok = self.score_max <= self.bounds.score_atol and (agreement is None or agreement >= self.bounds.box_agreement)
+        recall = self.confident_found / self.confident if self.confident else None  # null: no confident box
+        ok = self.score_max <= self.bounds.score_atol and (recall is None or recall >= self.bounds.confident_recall)
         return {"precision": self.name, "score_max_abs": self.score_max,
-                "score_mean_abs": self.score_sum / max(self.anchors, 1), "box_agreement": agreement,
-                "boxes_matched": self.matched, "boxes_torch": self.boxes_torch, "boxes_onnx": self.boxes_onnx,
-                "bounds": self.bounds.to_dict(), "ok": bool(ok)}
+                "score_mean_abs": self.score_sum / max(self.anchors, 1),
+                "confident_recall": recall, "confident_boxes": self.confident, "confident_score": self.confident_score,
+                "box_agreement": agreement, "boxes_matched": self.matched, "boxes_torch": self.boxes_torch,
+                "boxes_onnx": self.boxes_onnx, "bounds": self.bounds.to_dict(), "ok": bool(ok)}
 
 
 def check_parity(pre_module, model, pre_path, model_path, ckpt: dict, frames: list[dict],
@@ -165,10 +172,12 @@ def check_parity(pre_module, model, pre_path, model_path, ckpt: dict, frames: li
 
     ``lower_precision`` = ``(name, LowerPrecisionBounds)`` for an fp16 / int8 detector graph:
     its raw outputs are reported but not held to ``allclose``; it must keep the scores within
-    the bounds' ``score_atol`` and the torch model's boxes (``box_agreement``), reported under
-    ``lower_precision``. The preprocessing graph keeps the float32 tolerances.
+    the bounds' ``score_atol`` and find the torch model's confident boxes
+    (``confident_recall``), reported under ``lower_precision``. The preprocessing graph keeps
+    the float32 tolerances.
     """
-    lower = _LowerPrecision(*lower_precision) if lower_precision else None
+    lower = _LowerPrecision(*lower_precision, float(ckpt["postprocess"]["score_threshold"])) if lower_precision \
+        else None
     tol = {"atol": ATOL, "rtol": RTOL, "boxes_atol": BOX_ATOL, **(tolerance or {})}
     pre_sess, model_sess = onnx_session(pre_path), onnx_session(model_path)
     spec = AnchorSpec.from_dict(ckpt["model"]["anchors"])

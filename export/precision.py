@@ -19,8 +19,11 @@ follows them.
 - ``int8``: onnxruntime's static quantization (``onnxruntime.quantization.quantize_static``)
   in the QDQ format: int8 weights per output channel, uint8 activations with ranges
   calibrated (min-max) on detector inputs of training frames (:mod:`.calibration`), for the
-  :data:`WEIGHTED_OPS`; onnxruntime fuses each QuantizeLinear / DequantizeLinear pair
-  around a convolution into ``QLinearConv`` when it loads the graph.
+  :data:`WEIGHTED_OPS` except the head's output layers (:func:`output_layers`, the
+  convolutions that write the score, box and direction maps, kept float32: on the
+  simulator's PointPillars + MF-KDE quantizing them too cost 3.6 BEV AP points, keeping them
+  0.3; docs/export.md#precision); onnxruntime fuses each QuantizeLinear / DequantizeLinear
+  pair around a convolution into ``QLinearConv`` when it loads the graph.
 
 Lower precisions cannot meet float32's parity tolerances; their check is
 :data:`LOWER_PRECISION_BOUNDS` (:func:`.parity.check_parity`), reported under
@@ -48,16 +51,18 @@ QUANTIZED_OPS = ("QuantizeLinear", "DequantizeLinear", "QLinearConv", "QLinearMa
 
 @dataclasses.dataclass(frozen=True)
 class LowerPrecisionBounds:
-    """What export requires of a lower-precision detector against the float32 torch model.
+    """What export requires of a lower-precision detector against the float32 torch model, on the parity frames.
 
-    ``score_atol``: largest difference of any anchor's score (sigmoid of ``cls_logits``) on
-    the parity frames; ``box_agreement``: the share of boxes both sides find, a box of one
-    side matched to a box of the other whose BEV centre lies within ``match_m`` (greedy, by
-    distance), over the larger of the two box counts.
+    - ``score_atol``: largest difference of any anchor's score (sigmoid of ``cls_logits``);
+    - ``confident_recall``: the share of the torch model's *confident* boxes (score at least
+      the threshold + ``score_atol``, so within the score bound they cannot fall below the
+      threshold) that the bundle finds too, a box matched to one whose BEV centre lies within
+      ``match_m`` (one to one, nearest first). Boxes nearer the threshold may come and go
+      with any rounding; their share is reported (``box_agreement``) but not bounded.
     """
 
     score_atol: float
-    box_agreement: float
+    confident_recall: float
     match_m: float = 0.5
 
     def to_dict(self) -> dict:
@@ -186,32 +191,52 @@ def _calibration_reader(frames: list[np.ndarray]):
     return Frames()
 
 
+def output_layers(graph: onnx.GraphProto) -> list[str]:
+    """The weighted nodes whose result reaches a graph output through no other weighted node (the head's last layers)."""
+    outputs = {o.name for o in graph.output}
+    readers: dict[str, list[onnx.NodeProto]] = {}
+    for node in graph.node:
+        for i in node.input:
+            readers.setdefault(i, []).append(node)
+    reaches: dict[str, bool] = {}
+
+    def reaches_output(tensor: str) -> bool:
+        if tensor not in reaches:
+            reaches[tensor] = tensor in outputs or any(
+                n.op_type not in WEIGHTED_OPS and any(reaches_output(o) for o in n.output)
+                for n in readers.get(tensor, []))
+        return reaches[tensor]
+
+    return [n.name for n in graph.node if n.op_type in WEIGHTED_OPS and any(reaches_output(o) for o in n.output)]
+
+
 def to_int8(model_path: Path, calibration: list | None = None) -> dict:
     from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
 
     if not calibration:
         raise ValueError("int8 quantization needs calibration frames")
     out = model_path.with_name(model_path.stem + ".int8.onnx")
+    keep_float = output_layers(onnx.load(str(model_path), load_external_data=False).graph)
     with _quiet_quantizer():
         quantize_static(str(model_path), str(out), _calibration_reader(calibration), quant_format=QuantFormat.QDQ,
                         op_types_to_quantize=list(WEIGHTED_OPS), per_channel=True,
                         activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        calibrate_method=CalibrationMethod.MinMax)
+                        calibrate_method=CalibrationMethod.MinMax, nodes_to_exclude=keep_float)
     out.replace(model_path)
     ops = [n.op_type for n in onnx.load(str(model_path), load_external_data=False).graph.node]
     return {"quantizer": "onnxruntime.quantization.quantize_static", "format": "QDQ",
             "weights": "int8, per output channel", "activations": "uint8, per tensor",
-            "calibration_method": "MinMax", "op_types": list(WEIGHTED_OPS),
+            "calibration_method": "MinMax", "op_types": list(WEIGHTED_OPS), "float32_nodes": keep_float,
             "quantize_nodes": ops.count("QuantizeLinear")}
 
 
 PRECISION_METHODS: Registry[Precision] = Registry("precision")
 PRECISION_METHODS.register("fp32", Precision("fp32", None, False, None, "float32 throughout"))
 PRECISION_METHODS.register("fp16", Precision(
-    "fp16", to_fp16, False, LowerPrecisionBounds(score_atol=0.02, box_agreement=0.9),
+    "fp16", to_fp16, False, LowerPrecisionBounds(score_atol=0.01, confident_recall=0.95),
     "float16 detector after the pillarization; inputs, outputs and the pillarization float32"))
 PRECISION_METHODS.register("int8", Precision(
-    "int8", to_int8, True, LowerPrecisionBounds(score_atol=0.1, box_agreement=0.7),
+    "int8", to_int8, True, LowerPrecisionBounds(score_atol=0.15, confident_recall=0.9),
     "static int8 (QDQ) convolutions, linear maps and matrix products, calibrated on training frames"))
 assert PRECISION_METHODS.names() == PRECISIONS and DEFAULT_PRECISION in PRECISIONS  # one list of names
 

@@ -67,6 +67,32 @@ def test_boxes_are_matched_one_to_one_within_the_distance():
     assert matched_boxes(a, np.zeros((0, 7)), 0.5) == 0
 
 
+def _one_box(x: float, score: float) -> dict:
+    return {"boxes": np.array([[x, 0.0, 0.0, 4.0, 2.0, 1.5, 0.0]]), "scores": np.array([score])}
+
+
+NO_BOX = {"boxes": np.zeros((0, 7)), "scores": np.zeros(0)}
+
+
+def test_lower_precision_check_bounds_scores_and_confident_boxes_only():
+    from edgeradar.export.parity import _LowerPrecision
+    from edgeradar.export.precision import LowerPrecisionBounds
+
+    check = _LowerPrecision("int8", LowerPrecisionBounds(score_atol=0.1, confident_recall=0.9), 0.3)
+    logits = np.zeros((2, 4, 4))
+    check.add(logits + 0.1, logits, _one_box(10.2, 0.5), _one_box(10.0, 0.55))  # confident (>= 0.4), found
+    check.add(logits, logits, NO_BOX, _one_box(20.0, 0.35))                     # near the threshold, lost
+    r = check.result()
+    assert r["score_max_abs"] == pytest.approx(1 / (1 + np.exp(-0.1)) - 0.5)
+    assert (r["confident_boxes"], r["confident_recall"], r["box_agreement"], r["ok"]) == (1, 1.0, 0.5, True)
+    check.add(logits, logits, NO_BOX, _one_box(30.0, 0.9))                      # a confident box lost
+    assert check.result()["confident_recall"] == 0.5 and not check.result()["ok"]
+    check = _LowerPrecision("int8", LowerPrecisionBounds(score_atol=0.01, confident_recall=0.9), 0.3)
+    check.add(logits + 0.1, logits, NO_BOX, NO_BOX)
+    r = check.result()
+    assert r["confident_recall"] is None and r["box_agreement"] is None and not r["ok"]  # the score bound alone fails
+
+
 @pytest.fixture
 def runtime_free_manifest():
     """A minimal valid manifest (no graphs needed: validate_manifest reads only the entries)."""
@@ -106,7 +132,8 @@ def test_int8_manifest_records_precision_and_calibration(int8_bundle, runtime_po
     assert p["calibration"]["frames"] == p["calibration"]["frames_requested"] == 4
     lower = m["parity"]["lower_precision"]
     assert m["parity"]["ok"] and lower["ok"] and lower["precision"] == "int8"
-    assert lower["boxes_torch"] > 0 and lower["box_agreement"] >= lower["bounds"]["box_agreement"]
+    assert lower["boxes_torch"] > 0 and lower["score_max_abs"] <= lower["bounds"]["score_atol"]
+    assert lower["confident_recall"] is None or lower["confident_recall"] >= lower["bounds"]["confident_recall"]
     assert all(d["allclose"] for d in m["parity"]["preprocess"].values())  # preprocessing stays exact
     meta = {e.key: e.value for e in onnx.load(str(int8_bundle / "model.onnx")).metadata_props}
     assert meta["precision"] == "int8"  # a bare model.onnx says what it is
@@ -176,7 +203,7 @@ def test_lower_precision_beyond_its_bounds_fails_the_export(runtime_point_bundle
     from edgeradar.export.bundle import export_bundle
 
     strict = dataclasses.replace(precision.PRECISION_METHODS.get("fp16"),
-                                 bounds=precision.LowerPrecisionBounds(score_atol=0.0, box_agreement=1.0))
+                                 bounds=precision.LowerPrecisionBounds(score_atol=0.0, confident_recall=1.0))
     monkeypatch.setitem(precision.PRECISION_METHODS._items, "fp16", strict)
     with pytest.raises(ParityError, match=r"fp16 detector: score error .* \(bound 0.0\)"):
         export_bundle(runtime_point_bundle.parent / "checkpoint.pt", tmp_path / "b", precision="fp16")
