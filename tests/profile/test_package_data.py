@@ -28,3 +28,8 @@ def test_wheel_ships_the_target_profiles(tmp_path):
     assert shipped >= {"rtx3090.toml", "cpu-here.toml"}
     assert {f"edgeradar/profile/profiles/{n}" for n in shipped} <= names
     assert "edgeradar/profile/targets.py" in names
+    # every package of the source tree travels (pyproject lists them one by one)
+    packages = {f"edgeradar/{init.parent.relative_to(ROOT / 'edgeradar').as_posix()}/__init__.py"
+                for init in (ROOT / "edgeradar").rglob("__init__.py") if init.parent != ROOT / "edgeradar"}
+    assert packages, "no subpackages found"
+    assert sorted(packages - names) == []
