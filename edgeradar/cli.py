@@ -762,8 +762,9 @@ def eval_boxes(
 
 def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int], quick: bool,
                 models: Optional[list[str]], preprocess: Optional[list[str]], figures: Optional[Path], force: bool,
-                as_json: bool) -> None:
-    from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment
+                as_json: bool, scale=None) -> None:
+    from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment, sequential_map
+    from .scale.cells import CellMapper
     from .experiment.spec import table_rows
     from .experiment.table import LEGEND, claims_text, rich_table
 
@@ -777,7 +778,8 @@ def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int
             _fail(f"{figures} exists and is not empty; choose another --figures or pass --force")
     with progress_bar(f"experiment {table}", cells, enabled=not as_json) as adv:
         result = run_experiment(table, out, seeds=range(n_seeds), sizes=(QUICK_SIZES if quick else FULL_SIZES)[table],
-                                data=data, models=models, preprocess=preprocess, progress=adv)
+                                data=data, models=models, preprocess=preprocess, progress=adv,
+                                map_cells=CellMapper(scale) if scale is not None else sequential_map)
     if figures is not None:
         from .figures import write_experiment_figures  # engineer fig14's module (contract 3)
 
@@ -812,9 +814,13 @@ def _experiment_options(table: str):
                                                        "(repeatable)."),
         figures: Optional[Path] = typer.Option(None, "--figures", help="Also write the figures (PNG) to this folder."),
         force: bool = typer.Option(False, "--force", help="Replace an existing --figures folder."),
+        workers: Optional[int] = _workers_option(),
+        ray: bool = _ray_option(),
+        ray_address: Optional[str] = _ray_address_option(),
         as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object."),
     ) -> None:
-        _experiment(table, out, data, seeds, quick, models, preprocess, figures, force, as_json)
+        _experiment(table, out, data, seeds, quick, models, preprocess, figures, force, as_json,
+                    _scale(workers, ray, ray_address))
     return command
 
 

@@ -5,8 +5,8 @@ Everything is measured side by side in one run on the same files (in a temporary
 - a memory pass first (every ``.mat`` read once as raw bytes, from the page cache), so that
   every engine then finds the files in the page cache; its rate is the reference for the read;
 - ``local_1`` (a pool of one worker process), ``local_2``, ``ray_2`` (a local Ray instance of
-  2 CPUs, its start timed apart), then ``one_process`` (this process, last: it raises this
-  process's peak memory, which is reported before it as the driver's);
+  2 CPUs, its start timed apart), then ``one_process`` (this process, after the others: it raises
+  this process's peak memory, which is reported before it as the driver's);
 - frames per second of each (``frames_per_s``: frames / wall time, fixed costs included;
   ``frames_per_s_busy``: workers x frames / the seconds workers spent on frames, what a long run
   approaches), the scaling efficiency of both (throughput with N workers / N x that of ``local_1``), the per-frame split (read the .mat, the P3DP graph, write the
@@ -141,7 +141,6 @@ def bench_scale(sequences: int = 2, frames: int = 4, seed: int = 0, ray: bool = 
                 f.unlink()
         mats = sorted(data.glob("*/radar_tesseract/*.mat"))
         memory_pass = _read_all(mats)
-        tesseract_read = read_split(mats[0])
         runs = {"local_1": _run(data, Path(tmp) / "out", ScaleOptions(workers=1, one_worker_pool=True)),
                 "local_2": _run(data, Path(tmp) / "out", ScaleOptions(workers=2))}
         ray_error = None
@@ -152,6 +151,7 @@ def bench_scale(sequences: int = 2, frames: int = 4, seed: int = 0, ray: bool = 
                 ray_error = str(exc)
         driver_rss = peak_rss_mb()
         runs["one_process"] = _run(data, Path(tmp) / "out", ScaleOptions(workers=1))
+        tesseract_read = read_split(mats[0])
         _read_all(mats, drop_cache=True)
         cold = _read_all(mats)
     base = runs["local_1"]["frames_per_s"]

@@ -30,6 +30,7 @@ from .cells import FPS_BASIS, run_cell
 from .data import data_fingerprints, simulated_splits, user_splits
 from .paper import check_claims
 from .spec import CellSpec, RunSizes, table_rows
+from ..scale.cells import engine_record
 from .table import markdown_table
 
 EXPERIMENT_FILE = "experiment.json"
@@ -121,7 +122,11 @@ def run_experiment(table: str, out: str | Path, *, seeds: Sequence[int] = (0, 1,
               "data": {**identity["data"], "train": str(train), "test": str(test),
                        "description": _describe_data(identity, train, test)},
               "cells": len(cells), "cells_cached": sum(bool(c.get("cached")) for c in cells),
-              "wall_seconds": time.perf_counter() - t0, "out": str(out), "edgeradar_version": __version__}
+              "wall_seconds": time.perf_counter() - t0, "out": str(out), "edgeradar_version": __version__,
+              **engine_record(map_cells)}
+    if result["workers"] > 1:  # said beside the FPS column: the cells shared the cores while one was timed
+        result["fps_alongside"] = (f"{result['workers']} cells ran side by side ({result['engine']}): a cell's FPS "
+                                   f"was measured while others ran; --workers 1 measures each alone")
     write_json(out / ROWS_FILE, result)
     write_text(out / TABLE_FILE, markdown_table(result))
     return result

@@ -1,29 +1,41 @@
 """The experiment runner's ``map_cells`` (contract 2) on a local pool or Ray.
 
-``run_experiment(..., map_cells=cell_mapper(options))``: each cell (one training run and its
-evaluation) is one item of :func:`~.mapping.map_ordered`. Cells are idempotent and cached by
-their config hash, so a cell whose worker dies is simply run again, and a rerun after a failed
-cell reads the finished ones back; the failed cells are named together at the end.
+``run_experiment(..., map_cells=CellMapper(options))``: each cell (one training run, its
+evaluation and, for the first seed, its FPS benchmark) is one item of
+:func:`~.mapping.map_ordered`. Cells are idempotent and cached by their config hash, so a cell
+whose worker dies is run again, and a rerun after a failed cell reads the finished ones back.
+A cell that fails comes back as an :class:`~.failures.ItemFailed` in its place (``str()`` is
+its reason), which the runner names at the end.
 """
 
 from __future__ import annotations
 
 from typing import Any, Callable, Sequence
 
-from .failures import raise_failures
 from .mapping import map_ordered
-from .options import ScaleOptions
+from .options import INLINE, ScaleOptions
+
+ONE_PROCESS = {"engine": INLINE, "workers": 1}
 
 
 def _cell_name(item: Any) -> str:
     return str(getattr(item, "name", None) or item)
 
 
-def cell_mapper(options: ScaleOptions) -> Callable[..., list]:
-    """A ``map_cells(fn, items, progress) -> list`` (results in input order) that runs on ``options``' engine."""
+class CellMapper:
+    """``map_cells(fn, items, progress) -> list`` in input order on ``options``' engine; ``record`` says where."""
 
-    def map_cells(fn: Callable, items: Sequence, progress: Callable[..., None] | None = None) -> list:
-        results = map_ordered(fn, items, progress=progress, name=_cell_name, **options.map_kwargs())
-        return raise_failures(results, "cells", "the finished cells are cached: a rerun reads them back")
+    def __init__(self, options: ScaleOptions):
+        self.options = options
+        self.record: dict = dict(ONE_PROCESS)
 
-    return map_cells
+    def __call__(self, fn: Callable, items: Sequence, progress: Callable[..., None] | None = None) -> list:
+        info: dict = {}
+        results = map_ordered(fn, items, progress=progress, name=_cell_name, info=info, **self.options.map_kwargs())
+        self.record = {"engine": info.get("engine", INLINE), "workers": info.get("workers", 1)}
+        return results
+
+
+def engine_record(map_cells: Callable) -> dict:
+    """Where the cells ran: a :class:`CellMapper`'s record, else one process (``sequential_map``)."""
+    return dict(getattr(map_cells, "record", ONE_PROCESS))

@@ -16,6 +16,9 @@ class ItemFailed:
     name: str
     reason: str
 
+    def __str__(self) -> str:
+        return self.reason
+
 
 def reason_of(exc: BaseException) -> str:
     """One line: edgeradar's own errors are already one line; others get their type in front."""
@@ -23,12 +26,18 @@ def reason_of(exc: BaseException) -> str:
     return text if isinstance(exc, EdgeRadarError) else f"{type(exc).__name__}: {text}"
 
 
+def _named(failure: ItemFailed) -> str:
+    """``name: reason``, or the reason alone when it names the item already (edgeradar's errors name their file)."""
+    base = failure.name.replace("\\", "/").rsplit("/", 1)[-1]
+    return failure.reason if base and base in failure.reason else f"{failure.name}: {failure.reason}"
+
+
 class ItemsFailedError(EdgeRadarError):
     """Some items failed; the others were done. ``failures`` lists them in input order."""
 
     def __init__(self, failures: Sequence[ItemFailed], total: int, what: str = "items", done_note: str = ""):
         self.failures = list(failures)
-        shown = "; ".join(f"{f.name}: {f.reason}" for f in self.failures[:5])
+        shown = "; ".join(_named(f) for f in self.failures[:5])
         more = f"; and {len(self.failures) - 5} more" if len(self.failures) > 5 else ""
         note = f" ({done_note})" if done_note else ""
         super().__init__(f"{len(self.failures)} of {total} {what} failed{note}: {shown}{more}")

@@ -60,12 +60,13 @@ def test_a_partial_of_a_top_level_function_runs_in_workers():
     assert map_ordered(fn, range(5), workers=2) == [1, 2, 4, 8, 16]
 
 
-def test_the_experiment_cell_mapper_keeps_order_and_names_failed_cells():
+def test_the_experiment_cell_mapper_keeps_order_and_puts_a_failed_cell_in_its_place():
     from edgeradar.scale import ScaleOptions
-    from edgeradar.scale.cells import cell_mapper
+    from edgeradar.scale.cells import CellMapper, engine_record
 
-    map_cells = cell_mapper(ScaleOptions(workers=2))
+    map_cells = CellMapper(ScaleOptions(workers=2))
     assert map_cells(items.square, [3, 1, 2], None) == [9, 1, 4]
-    with pytest.raises(ItemsFailedError, match=r"1 of 4 cells failed \(the finished cells are cached.*\): 3: "
-                                              r"ValueError: item 3 is corrupt"):
-        map_cells(items.fail_on_three, [0, 1, 2, 3], None)
+    assert engine_record(map_cells) == {"engine": "local", "workers": 2}
+    results = map_cells(items.fail_on_three, [0, 1, 2, 3], None)
+    assert results[:3] == [0, 1, 4] and str(results[3]) == "ValueError: item 3 is corrupt"
+    assert engine_record(lambda fn, items, progress: []) == {"engine": "inline", "workers": 1}
