@@ -9,7 +9,9 @@ dead one's place. An exception raised by ``fn`` is the item's own failure: it co
 
 Workers are started with ``spawn`` (a fresh interpreter: nothing of the driver's torch or
 OpenMP state is inherited) and ignore Ctrl-C; the driver stops them. Each worker's intra-op
-threads are limited to its share of the cores so that N workers do not oversubscribe them.
+threads are limited to its share of the cores (cores // N) so that N workers do not
+oversubscribe them; the function arrives pickled and is unpickled only after the limit is set,
+since torch reads it when its module is imported.
 """
 
 from __future__ import annotations
@@ -18,7 +20,9 @@ import collections
 import contextlib
 import multiprocessing
 import os
+import pickle
 import signal
+import sys
 import threading
 from multiprocessing.connection import wait
 from typing import Any, Callable, Sequence
@@ -28,10 +32,13 @@ from .failures import ItemFailed, reason_of
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
-def _worker_main(conn, fn: Callable, threads: int) -> None:
+def _worker_main(conn, fn_pickled: bytes, threads: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    for var in THREAD_VARIABLES:  # before torch / numpy are imported by unpickling fn's items
+    for var in THREAD_VARIABLES:  # before fn's module imports torch / numpy, which read them once
         os.environ[var] = str(threads)
+    fn = pickle.loads(fn_pickled)
+    if "torch" in sys.modules:  # imported before (by this module's package): set its pool too
+        sys.modules["torch"].set_num_threads(threads)
     while True:
         msg = conn.recv()
         if msg is None:
@@ -56,9 +63,9 @@ def _sigint_ignored():
 
 
 class _Worker:
-    def __init__(self, ctx, fn: Callable, threads: int):
+    def __init__(self, ctx, fn_pickled: bytes, threads: int):
         self.conn, child = ctx.Pipe()
-        self.process = ctx.Process(target=_worker_main, args=(child, fn, threads), daemon=True)
+        self.process = ctx.Process(target=_worker_main, args=(child, fn_pickled, threads), daemon=True)
         with _sigint_ignored():  # inherited through exec: a Ctrl-C while the worker imports leaves no traceback
             self.process.start()
         child.close()
@@ -88,6 +95,7 @@ def map_local_pool(fn: Callable, items: Sequence, workers: int, names: Sequence[
     """
     ctx = multiprocessing.get_context("spawn")
     threads = max(1, (os.cpu_count() or 1) // workers)
+    fn = pickle.dumps(fn)  # unpickled by the worker after it has limited its threads
     queue = collections.deque(range(len(items)))
     deaths = [0] * len(items)
     pool = [_Worker(ctx, fn, threads) for _ in range(min(workers, len(items)))]

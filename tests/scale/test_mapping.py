@@ -70,3 +70,15 @@ def test_the_experiment_cell_mapper_keeps_order_and_puts_a_failed_cell_in_its_pl
     results = map_cells(items.fail_on_three, [0, 1, 2, 3], None)
     assert results[:3] == [0, 1, 4] and str(results[3]) == "ValueError: item 3 is corrupt"
     assert engine_record(lambda fn, items, progress: []) == {"engine": "inline", "workers": 1}
+
+
+def test_each_of_two_workers_gets_its_share_of_the_cores_even_when_fns_module_imports_torch(tmp_path, monkeypatch):
+    import os
+    import sys
+
+    (tmp_path / "toptorch_items.py").write_text("import torch\n\n\ndef threads(_):\n    return torch.get_num_threads()\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import toptorch_items
+
+    assert map_ordered(toptorch_items.threads, range(2), workers=2) == [max(1, os.cpu_count() // 2)] * 2
+    sys.modules.pop("toptorch_items", None)
