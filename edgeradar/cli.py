@@ -467,14 +467,17 @@ def bench_scale_cmd(
     if as_json:
         _print_json(result)
         return
-    table = Table(title=f"P3DP on {result['frames']} full-size frames (load average {result['load_average_1m']})")
-    for col in ("run", "workers", "frames/s", "efficiency", "read s", "graph s", "write s", "peak RSS/worker MB"):
+    load = result["load_average_1m"]
+    table = Table(title=f"P3DP on {result['frames']} full-size frames (load average {load['before']:.1f} -> "
+                        f"{load['after']:.1f})")
+    for col in ("run", "workers", "frames/s", "efficiency", "read s", "graph s", "write s", "CPU s/frame",
+                "peak RSS/worker MB"):
         table.add_column(col, justify="right")
     for name, r in result["runs"].items():
         eff = result["scaling_efficiency"].get(name)
         table.add_row(name, str(r["workers"]), f"{r['frames_per_s']:.3f}", "" if eff is None else f"{eff:.2f}",
                       *(f"{r['split_median_s'][k]:.2f}" for k in ("read_s", "graph_s", "write_s")),
-                      ", ".join(f"{m:.0f}" for m in r["peak_rss_mb_per_worker"]))
+                      f"{r['frame_cpu_median_s']:.2f}", ", ".join(f"{m:.0f}" for m in r["peak_rss_mb_per_worker"]))
     console.print(table)
     if result["ray_start_s"] is not None:
         console.print(f"Ray start: {result['ray_start_s']:.2f} s")

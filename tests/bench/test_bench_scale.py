@@ -18,3 +18,19 @@ def test_bench_scale_measures_each_engine_on_the_same_frames():
     assert result["scaling_efficiency_cpu"]["local_2"] > 0 and result["scaling_efficiency"]["local_2"] > 0 and result["ray_start_s"] is None
     assert result["cold_read"]["bytes"] == result["memory_pass"]["bytes"] > 0
     assert result["read_tesseract_split_s"]["transpose_copy_s"] > 0
+
+
+@pytest.mark.slow
+def test_bench_scale_prints_a_table_and_json(monkeypatch):
+    from typer.testing import CliRunner
+
+    import edgeradar.bench.scale as bench
+
+    from edgeradar.cli import app
+
+    result = bench_scale(sequences=1, frames=2, shape=(16, 64, 27, 9), ray=False)
+    monkeypatch.setattr(bench, "bench_scale", lambda **kwargs: result)
+    table = CliRunner().invoke(app, ["bench", "scale", "--no-ray"])
+    assert table.exit_code == 0 and "local_2" in table.output and "one_process" in table.output
+    as_json = CliRunner().invoke(app, ["bench", "scale", "--json"])
+    assert json.loads(as_json.output)["runs"]["local_2"]["workers"] == 2
