@@ -35,6 +35,9 @@ preprocess_app = typer.Typer(help="Turn radar tensors or point-cloud sequences i
 app.add_typer(preprocess_app, name="preprocess")
 bench_app = typer.Typer(help="Benchmarks: measured side by side in one run, printed as JSON.", no_args_is_help=True)
 app.add_typer(bench_app, name="bench")
+experiment_app = typer.Typer(help="The paper's tables on simulated or your own data: train, evaluate, export, "
+                             "FPS, ENS for every row at several seeds.", no_args_is_help=True)
+app.add_typer(experiment_app, name="experiment")
 console = Console()
 
 
@@ -277,6 +280,10 @@ def preprocess_points(
     reference: bool = typer.Option(False, "--reference", help="Run the numpy/scipy (cKDTree) reference instead "
                                    "of the torch graph."),
     force: bool = typer.Option(False, "--force", help="Replace an existing output folder (once complete)."),
+    resume: bool = _resume_option(),
+    workers: Optional[int] = _workers_option(),
+    ray: bool = _ray_option(),
+    ray_address: Optional[str] = _ray_address_option(),
     as_json: bool = typer.Option(False, "--json", help="Print the manifest as JSON."),
 ) -> None:
     """Align multi-frame radar point clouds into the current frame, optionally with DoppDrive or MF-KDE.
@@ -296,16 +303,17 @@ def preprocess_points(
     _refuse_foreign_flags(POINT_METHODS, method, {flag: field for flag, (field, _) in given.items()})
     params.update(dict(given.values()))
     config = point_config(method, **params)
-    check_output(out, force, [in_dir])
+    check_output(out, True, [in_dir])  # an existing --out: see --resume
+    scale = _scale(workers, ray, ray_address)
     with progress_bar(method, count_frames(in_dir), enabled=not as_json) as adv:
         manifest = preprocess_points_dataset(in_dir, out, method, config, reference=reference, force=force,
-                                             progress=adv)
+                                             resume=resume, scale=scale, progress=adv)
     if as_json:
         _print_json(manifest)
         return
     p = manifest["points_per_frame"]
     console.print(f"{len(manifest['frames'])} frames -> {out}; points per frame min {p['min']}, "
-                  f"mean {p['mean']:.0f}, max {p['max']}")
+                  f"mean {p['mean']:.0f}, max {p['max']}{_scale_note(manifest)}")
 
 
 @bench_app.command("speed")
@@ -444,6 +452,36 @@ def bench_sim_cmd(
     console.print(table)
 
 
+@bench_app.command("scale")
+def bench_scale_cmd(
+    sequences: int = typer.Option(2, "--sequences", help="Simulated sequences (in a temporary folder)."),
+    frames: int = typer.Option(4, "--frames", help="Frames per sequence: full-size, 260 MB .mat each."),
+    seed: int = typer.Option(0, "--seed", help="Simulation seed."),
+    ray: bool = typer.Option(True, "--ray/--no-ray", help="Also run on a local Ray instance of 2 CPUs."),
+    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON (default: a table)."),
+) -> None:
+    """P3DP frames per second with 1 and 2 local workers and Ray: scaling efficiency, Ray's start, per-frame split."""
+    from .bench.scale import bench_scale
+
+    result = bench_scale(sequences=sequences, frames=frames, seed=seed, ray=ray)
+    if as_json:
+        _print_json(result)
+        return
+    table = Table(title=f"P3DP on {result['frames']} full-size frames (load average {result['load_average_1m']})")
+    for col in ("run", "workers", "frames/s", "efficiency", "read s", "graph s", "write s", "peak RSS/worker MB"):
+        table.add_column(col, justify="right")
+    for name, r in result["runs"].items():
+        eff = result["scaling_efficiency"].get(name)
+        table.add_row(name, str(r["workers"]), f"{r['frames_per_s']:.3f}", "" if eff is None else f"{eff:.2f}",
+                      *(f"{r['split_median_s'][k]:.2f}" for k in ("read_s", "graph_s", "write_s")),
+                      ", ".join(f"{m:.0f}" for m in r["peak_rss_mb_per_worker"]))
+    console.print(table)
+    if result["ray_start_s"] is not None:
+        console.print(f"Ray start: {result['ray_start_s']:.2f} s")
+    elif result["ray_unavailable"]:
+        console.print(f"Ray not measured: {result['ray_unavailable']}", highlight=False)
+
+
 def _print_scores(result: dict, title: str) -> None:
     table = Table(title=title)
     for col in ("subset", "frames", "GT", "BEV AP@0.3", "3D AP@0.3", "NDS", "mATE", "mAVE"):
@@ -542,6 +580,9 @@ def eval_cmd(
     force: bool = typer.Option(False, "--force", help="Replace an existing --save-predictions folder (once "
                                "complete)."),
     calib_default: bool = _calib_default_option(),
+    workers: Optional[int] = _workers_option(),
+    ray: bool = _ray_option(),
+    ray_address: Optional[str] = _ray_address_option(),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
     """Run the model's preprocessing and the model on every frame: BEV AP, 3D AP (IoU 0.3), NDS, FPS, per weather.
@@ -553,10 +594,11 @@ def eval_cmd(
     from .predict import count_frames
 
     check_predictions_output(save_predictions, force, checkpoint, data)
+    scale = _scale(workers, ray, ray_address)
     evaluate_fn = evaluate_bundle if checkpoint.is_dir() else evaluate_checkpoint
     with progress_bar("evaluate", count_frames(data), enabled=not as_json) as adv:
         result = evaluate_fn(checkpoint, data, save_predictions, progress=adv, calib_default=calib_default,
-                             force=force)
+                             force=force, scale=scale)
     if as_json:
         _print_json(result)
     else:
@@ -576,8 +618,20 @@ def export_cmd(
                                                    "with the training side's boxes, for edgeradar-runtime check "
                                                    "[default: 6 for point bundles, 0 for tensor bundles (260 MB a "
                                                    "full-size frame)]."),
+    precision: str = typer.Option("fp32", "--precision", help="The detector graph's arithmetic: fp32 | fp16 | "
+                                  "int8 (static, calibrated on training frames); preprocessing stays fp32 "
+                                  "(docs/export.md#precision)."),
+    calibration: Optional[Path] = typer.Option(None, "--calibration", help="--precision int8: dataset whose "
+                                               "frames calibrate the quantization [default: the training "
+                                               "dataset the checkpoint records]."),
+    calibration_frames: Optional[int] = typer.Option(None, "--calibration-frames", help="--precision int8: "
+                                                     "frames to calibrate on, evenly spread [default: 32]."),
+    cache: Optional[Path] = typer.Option(None, "--cache", help="--precision int8: folder for the cached "
+                                         "preprocessing of the calibration frames (as edgeradar train) "
+                                         "[default ~/.cache/edgeradar or $EDGERADAR_CACHE]."),
+    calib_default: bool = _calib_default_option(),
     force: bool = typer.Option(False, "--force", help="Replace an existing bundle (only after the new one passed)."),
-    as_json: bool = typer.Option(False, "--json", help="Print {files, parity, opset} as JSON."),
+    as_json: bool = typer.Option(False, "--json", help="Print {files, parity, opset, precision} as JSON."),
 ) -> None:
     """Export a checkpoint to a deployable ONNX bundle (preprocess.onnx, model.onnx, manifest.json) and check
     torch-vs-onnxruntime parity on simulated frames; exit 1 if parity fails (files kept as <out>.failed)."""
@@ -585,7 +639,9 @@ def export_cmd(
 
     out = check_output(out or checkpoint.with_name(checkpoint.stem + "_bundle"), force, [checkpoint])
     manifest = export_bundle(checkpoint, out, opset=opset, fp16=fp16, force=force, max_points=max_points,
-                             reference_frames=reference_frames)
+                             reference_frames=reference_frames, precision=precision, calibration=calibration,
+                             calibration_frame_count=calibration_frames, cache_dir=cache,
+                             calib_default=calib_default)
     p = manifest["parity"]
     if as_json:
         reference = manifest.get("reference", {})
@@ -593,13 +649,23 @@ def export_cmd(
                      "reference_frames": reference.get("frames", 0),
                      "parity": {"max_abs": p["max_abs"], "max_rel": p["max_rel"], "allclose": p["allclose"],
                                 "boxes_equal": p["boxes_equal"], "frames": p["frames"], "outputs": {**p["preprocess"],
-                                **p["model"]}},
-                     "opset": manifest["opset"], "exporters": manifest["exporters"]})
+                                **p["model"]}, "lower_precision": p.get("lower_precision")},
+                     "opset": manifest["opset"], "exporters": manifest["exporters"],
+                     "precision": manifest["precision"]})
         return
     console.print(f"{out}: preprocess.onnx ({manifest['files']['preprocess.onnx']['bytes'] / 1e6:.2f} MB), "
                   f"model.onnx ({manifest['files']['model.onnx']['bytes'] / 1e6:.2f} MB), manifest.json; opset {opset}")
     console.print(f"parity on {p['frames']} simulated frames: max |onnx - torch| {p['max_abs']:.2e}, max rel "
                   f"{p['max_rel']:.2e}, allclose {p['allclose']}, final boxes equal {p['boxes_equal']} ({p['boxes']} boxes)")
+    lower = p.get("lower_precision")
+    if lower:
+        calib = manifest["precision"]["calibration"]
+        console.print(f"{lower['precision']} detector against the fp32 torch model: score error max "
+                      f"{lower['score_max_abs']:.3g} (bound {lower['bounds']['score_atol']}); confident torch "
+                      f"boxes found {lower['confident_recall']} of {lower['confident_boxes']} (bound "
+                      f"{lower['bounds']['confident_recall']}); all boxes matched {lower['boxes_matched']} of "
+                      f"{lower['boxes_torch']} torch / {lower['boxes_onnx']} bundle"
+                      + (f"; calibrated on {calib['frames']} frames of {calib['dataset']}" if calib else ""))
     if "reference" in manifest:
         console.print(f"{manifest['reference']['frames']} reference frames stored (edgeradar-runtime check {out})")
 
@@ -692,6 +758,72 @@ def eval_boxes(
         _print_json(result)
     else:
         _print_scores(result, f"{pred} on {gt}")
+
+
+def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int], quick: bool,
+                models: Optional[list[str]], preprocess: Optional[list[str]], figures: Optional[Path], force: bool,
+                as_json: bool) -> None:
+    from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment
+    from .experiment.spec import table_rows
+    from .experiment.table import LEGEND, claims_text, rich_table
+
+    n_seeds = seeds if seeds is not None else (QUICK_SEEDS if quick else FULL_SEEDS)
+    if n_seeds < 1:
+        _fail(f"experiment: --seeds must be >= 1, got {n_seeds}")
+    cells = len(table_rows(table, models, preprocess)) * n_seeds
+    if figures is not None:  # refused before the run, by the figures' own rule (an existing non-empty folder)
+        check_output(figures, True, [out, data], flag="--figures")
+        if figures.is_dir() and any(figures.iterdir()) and not force:
+            _fail(f"{figures} exists and is not empty; choose another --figures or pass --force")
+    with progress_bar(f"experiment {table}", cells, enabled=not as_json) as adv:
+        result = run_experiment(table, out, seeds=range(n_seeds), sizes=(QUICK_SIZES if quick else FULL_SIZES)[table],
+                                data=data, models=models, preprocess=preprocess, progress=adv)
+    if figures is not None:
+        from .figures import write_experiment_figures  # engineer fig14's module (contract 3)
+
+        result["figures"] = [str(p) for p in write_experiment_figures(figures, result, seed=0, force=force)]
+    if as_json:
+        _print_json(result)
+        return
+    console.print(rich_table(result))
+    console.print(LEGEND)
+    console.print("claims of the paper on these data:\n" + claims_text(result), markup=False)
+    console.print(f"{result['cells']} cells ({result['cells_cached']} read back from the cache) in "
+                  f"{result['wall_seconds'] / 60:.1f} min; {out / 'rows.json'}, {out / 'table.md'}"
+                  + (f"; figures in {figures}" if figures is not None else ""), markup=False)
+
+
+def _experiment_options(table: str):
+    """The options both experiment commands take (one name per meaning, as the other commands)."""
+    def command(
+        out: Path = typer.Option(..., "--out", help="Experiment folder: data, cached preprocessing, one folder per "
+                                 "cell, rows.json, table.md. Rerun with the same arguments: finished cells are read "
+                                 "back, an interrupted run resumes; another experiment's folder is refused."),
+        data: Optional[Path] = typer.Option(None, "--data", help="Your own data: DIR/train and DIR/test, "
+                                            + ("K-Radar-layout tensor datasets." if table == "tensor" else
+                                               "edgeradar point datasets or View-of-Delft folders.")
+                                            + " Default: simulated, normal and adverse weather."),
+        seeds: Optional[int] = typer.Option(None, "--seeds", help="Training seeds per row (mean and spread); "
+                                            "default 3, with --quick 1."),
+        quick: bool = typer.Option(False, "--quick", help="The same rows on fewer frames and epochs, one seed "
+                                   "(under 10 minutes here)."),
+        models: Optional[list[str]] = typer.Option(None, "--model", help="Only this detector's rows (repeatable)."),
+        preprocess: Optional[list[str]] = typer.Option(None, "--preprocess", help="Only this preprocessing's rows "
+                                                       "(repeatable)."),
+        figures: Optional[Path] = typer.Option(None, "--figures", help="Also write the figures (PNG) to this folder."),
+        force: bool = typer.Option(False, "--force", help="Replace an existing --figures folder."),
+        as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object."),
+    ) -> None:
+        _experiment(table, out, data, seeds, quick, models, preprocess, figures, force, as_json)
+    return command
+
+
+experiment_app.command("tensor", help="Table 'Results of tensor preprocessing': RTNH-style, RadarPillar-Net, "
+                       "RPFA-Net with CA-CFAR, percentile 5 %, P3DP; BEV / 3D AP, AP adverse, NDS, FPS (the "
+                       "exported bundle through the runtime, here), ENS, beside the paper.")(_experiment_options("tensor"))
+experiment_app.command("points", help="Table 'Results of point-cloud preprocessing': PointPillars, RadarPillar-Net, "
+                       "RPFA-Net, MF-Net-style with none, alignment, DoppDrive, MF-KDE; the same columns, beside the "
+                       "paper.")(_experiment_options("points"))
 
 
 @app.command("figures")
