@@ -933,8 +933,17 @@ def _print_demo_profile(step: dict) -> None:
 
 def _print_demo_c(step: dict) -> None:
     if not step["available"]:
-        console.print(f"C runtime not run: {step['reason']}. Build it with `{step['build']}` and rerun the demo.",
-                      highlight=False, markup=False)
+        console.print(f"{step['step']}: not run: {step['reason']}. Build it with `{step['build']}` and rerun the "
+                      "demo.", highlight=False, markup=False)
+        return
+    if "program" in step:
+        console.print(f"ran: {step['command']}", highlight=False, markup=False)
+        if "error" in step:
+            console.print(f"the example program failed: {step['error']}", highlight=False, markup=False)
+            return
+        console.print(f"{step['frames_with_the_same_box_count']} of {step['frames']} frames with the Python "
+                      f"runtime's box count; largest box difference {_num(step['max_abs_box_difference'], '{:.2e}')}",
+                      highlight=False)
         return
     console.print(f"{step['library']} (version {step['version']}): {step['frames_with_the_same_box_count']} of "
                   f"{step['frames']} frames with the Python runtime's box count; largest box difference "

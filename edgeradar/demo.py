@@ -39,6 +39,7 @@ from .sim import simulate_points_dataset, simulate_tensor_dataset
 DEMO_MODEL = {"pfn_channels": 32, "channels": [32, 64, 64], "layers": [1, 2, 2], "upsample_channels": 32}
 PROFILE_TARGETS = ("rtx3090", "cpu-here")  # a desktop GPU (the paper's) estimated, and this machine measured
 BUILD_C = "make -C runtime PYTHON=$PWD/.venv/bin/python"
+EXAMPLE_FRAMES = "er_detect_frames.txt"  # the sequence as the C example reads it
 BUNDLE_EVAL = "eval_pointpillars_mfkde_bundle.json"
 
 NEXT_COMMANDS = (  # the toolkit on your own data: DATA in K-Radar layout, edgeradar point sequences or View-of-Delft
@@ -174,12 +175,14 @@ def run_demo(out: str | Path, seed: int = 0, force: bool = True,
         "bundle evaluation": str(out / BUNDLE_EVAL),
         **{f"profile {t} ({kind})": str(out / f"profile-{t}.{kind}") for t in PROFILE_TARGETS for kind in ("json", "html")},
     }
+    if (out / EXAMPLE_FRAMES).is_file():
+        report["artefacts"]["C example's input (the sequence)"] = str(out / EXAMPLE_FRAMES)
     report["numbers"] = dict(NUMBER_MEANINGS)
     return report
 
 
 def deploy_steps(out: Path, bundle: Path, points_dir: Path, bar=_null_bar) -> list[dict]:
-    """Steps 6-8 on an exported point bundle: the Python runtime, the profile, the C runtime."""
+    """Steps 6-9 on an exported point bundle: the Python runtime, the profile, the C library, the C example."""
     from edgeradar_runtime import Pipeline
 
     from .eval.bundle_eval import evaluate_bundle
@@ -194,6 +197,7 @@ def deploy_steps(out: Path, bundle: Path, points_dir: Path, bar=_null_bar) -> li
         write_json(out / BUNDLE_EVAL, evaluate_bundle(bundle, points_dir, progress=adv))
     steps.append(_profile_step(out, bundle, out / BUNDLE_EVAL, bar))
     steps.append(_c_runtime_step(bundle, frames, python_dets))
+    steps.append(_c_example_step(out, bundle, frames, python_dets))
     return steps
 
 
@@ -245,10 +249,34 @@ def _c_runtime_step(bundle: Path, frames: list, python_dets: list) -> dict:
         return {**step, "available": False, "reason": clib.unavailable_reason(), "build": BUILD_C}
     with clib.CPipeline(bundle) as cpipe:
         c_dets = _push_all(cpipe, frames)
-    same = [len(c) == len(p) for c, p in zip(c_dets, python_dets)]
-    diffs = [float(np.abs(np.column_stack([c.boxes, c.scores]) - np.column_stack([p.boxes, p.scores])).max(initial=0))
-             for c, p, ok in zip(c_dets, python_dets, same) if ok]
     return {**step, "available": True, "version": clib.version(), "frames": len(c_dets),
             "detections": sum(len(d) for d in c_dets), "ms_per_frame": _median_ms(c_dets),
-            "frames_with_the_same_box_count": int(sum(same)),
-            "max_abs_box_difference": max(diffs) if diffs else None}
+            **_box_agreement([np.column_stack([d.boxes, d.scores]) for d in c_dets], python_dets)}
+
+
+def _box_agreement(c_rows: list, python_dets: list) -> dict:
+    """Frames where C found Python's box count, and the largest box/score difference over those frames."""
+    same = [len(c) == len(p) for c, p in zip(c_rows, python_dets)]
+    diffs = [float(np.abs(c - np.column_stack([p.boxes, p.scores])).max(initial=0))
+             for c, p, ok in zip(c_rows, python_dets, same) if ok]
+    return {"frames_with_the_same_box_count": int(sum(same)), "max_abs_box_difference": max(diffs) if diffs else None}
+
+
+def _c_example_step(out: Path, bundle: Path, frames: list, python_dets: list) -> dict:
+    """The same sequence through the C example program (``runtime/build/er_detect``), as a vehicle team runs it."""
+    from edgeradar_runtime.example_program import ExampleProgramError, program_path, run_program, write_point_frames
+
+    program = program_path()
+    step = {"step": "C example program on the same sequence", "program": str(program)}
+    if not program.is_file():
+        return {**step, "available": False, "reason": f"{program} is not built", "build": BUILD_C}
+    frames_file = write_point_frames(out / EXAMPLE_FRAMES, frames)
+    command = f"{program} {bundle} {frames_file}"
+    try:
+        rows = run_program(bundle, frames_file, program)
+    except ExampleProgramError as exc:  # the program ran and refused: that is a finding, said as such
+        return {**step, "available": True, "command": command, "error": str(exc)}
+    # the program prints x y z l w h yaw vx vy score label; compare boxes and score as the library step does
+    c_rows = [np.column_stack([r[:, :7], r[:, 9]]) for r in rows]
+    return {**step, "available": True, "command": command, "frames": len(rows),
+            "detections": int(sum(len(r) for r in rows)), **_box_agreement(c_rows, python_dets)}

@@ -95,6 +95,15 @@ def test_demo_json(tmp_path):
         assert c_step["max_abs_box_difference"] < 1e-3
     else:
         assert "make -C runtime" in c_step["build"]
+    example = steps["C example program on the same sequence"]
+    from edgeradar_runtime.example_program import program_path
+
+    assert example["available"] == program_path().is_file()
+    if example["available"]:  # the example program, as a vehicle team runs it, gives the same boxes
+        assert "error" not in example, example.get("error")
+        assert example["frames_with_the_same_box_count"] == example["frames"] == 10 and example["detections"] > 0
+        assert example["max_abs_box_difference"] < 1e-3
+        assert example["command"].endswith("er_detect_frames.txt")
     assert len(report["next"]) == 4 and all(c["command"].startswith("edgeradar ") for c in report["next"])
     missing = [p for p in report["artefacts"].values() if not Path(p).exists()]
     assert not missing
