@@ -31,6 +31,7 @@ def test_bench_scale_prints_a_table_and_json(monkeypatch):
     result = bench_scale(sequences=1, frames=2, shape=(16, 64, 27, 9), ray=False)
     monkeypatch.setattr(bench, "bench_scale", lambda **kwargs: result)
     table = CliRunner().invoke(app, ["bench", "scale", "--no-ray"])
-    assert table.exit_code == 0 and "local_2" in table.output and "one_process" in table.output
+    assert table.exit_code == 0 and "P3DP on 2 full-size frames" in table.output
+    assert sum(line.startswith("│") for line in table.output.splitlines()) >= 3  # a row per run (cells may wrap)
     as_json = CliRunner().invoke(app, ["bench", "scale", "--json"])
     assert json.loads(as_json.output)["runs"]["local_2"]["workers"] == 2
