@@ -702,7 +702,7 @@ def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int
                 as_json: bool) -> None:
     from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment
     from .experiment.spec import table_rows
-    from .experiment.table import LEGEND, claims_text, rich_table
+    from .experiment.table import claims_text, rich_table
 
     n_seeds = seeds if seeds is not None else (QUICK_SEEDS if quick else FULL_SEEDS)
     if n_seeds < 1:
@@ -722,9 +722,8 @@ def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int
     if as_json:
         _print_json(result)
         return
-    console.print(rich_table(result))
-    console.print(LEGEND)
-    console.print("claims of the paper on these data:\n" + claims_text(result), markup=False)
+    Console(width=max(console.width, 170)).print(rich_table(result))  # 16 columns: never cut, a narrow terminal wraps
+    console.print("claims of the paper on these data:\n" + claims_text(result, markdown=False), markup=False)
     console.print(f"{result['cells']} cells ({result['cells_cached']} read back from the cache) in "
                   f"{result['wall_seconds'] / 60:.1f} min; {out / 'rows.json'}, {out / 'table.md'}"
                   + (f"; figures in {figures}" if figures is not None else ""), markup=False)

@@ -16,7 +16,7 @@ MODEL_NAMES = {"rtnh": "RTNH", "radarpillars": "RadarPillar-Net", "rpfa": "RPFA-
                "pointpillars": "PointPillars", "mfnet": "MF-Net"}
 METHOD_NAMES = {"cfar": "CA-CFAR", "percentile": "Percentile 5%", "p3dp": "P3DP", "none": "Not applied",
                 "align": "Alignment", "doppdrive": "DoppDrive", "mfkde": "MF-KDE"}
-PAPER_FPS_BASIS = "NVIDIA RTX 3090 (the paper)"
+PAPER_FPS_BASIS = "NVIDIA RTX 3090"
 
 # table -> (the proposed method, the metrics it should win, the row ENS should rank first)
 CLAIMS = {"tensor": ("p3dp", ("bev_ap", "ap_3d"), ("radarpillars", "p3dp")),

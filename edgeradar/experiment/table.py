@@ -74,8 +74,8 @@ def rich_table(result: dict):
 
     headers, rows = table_lines(result)
     table = Table(title=caption(result), caption=LEGEND)
-    for i, h in enumerate(headers):
-        table.add_column(h, justify="left" if i < 2 else "right")
+    for i, h in enumerate(headers):  # narrow terminals fold a cell onto two lines rather than cut it
+        table.add_column(h, justify="left" if i < 2 else "right", overflow="fold")
     previous = None
     for r in rows:
         table.add_row(*([r[0] if r[0] != previous else ""] + r[1:]))
@@ -83,5 +83,6 @@ def rich_table(result: dict):
     return table
 
 
-def claims_text(result: dict) -> str:
-    return "\n".join(f"- {c['claim']}: **{c['verdict']}**" for c in result["claims"]) + "\n"
+def claims_text(result: dict, markdown: bool = True) -> str:
+    bold = "**" if markdown else ""
+    return "\n".join(f"- {c['claim']}: {bold}{c['verdict']}{bold}" for c in result["claims"]) + "\n"
