@@ -92,7 +92,7 @@ class RunSizes(ValidatedConfig):
 
 # --quick: the same rows at one seed, on fewer frames and epochs; under 10 minutes here per table
 QUICK_SIZES = {
-    "tensor": RunSizes(train_frames_per_sequence=2, test_frames_per_sequence=1, epochs=4, bench_frames=2),
+    "tensor": RunSizes(train_frames_per_sequence=2, test_frames_per_sequence=2, epochs=4, bench_frames=2),
     "points": RunSizes(train_frames_per_sequence=3, test_frames_per_sequence=2, epochs=4, bench_frames=2),
 }
 # the full run (three seeds); sized from the quick run's measured per-cell cost (docs/experiments.md) to finish in
