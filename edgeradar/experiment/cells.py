@@ -78,9 +78,11 @@ def _train(spec: CellSpec, folder: Path, cache: Path, progress) -> dict:
     from ..train.checkpoint import load_checkpoint
 
     ckpt = folder / "model.pt"
-    resume = ckpt.is_file()
-    if resume and load_checkpoint(ckpt)["training"]["epochs_done"] >= spec.epochs:
-        return load_checkpoint(ckpt)["training"]
+    resume = ckpt.is_file()  # an interrupted cell continues at its last complete epoch
+    if resume:
+        done = load_checkpoint(ckpt)["training"]
+        if done["epochs_done"] >= spec.epochs:
+            return done
     train(spec.model, spec.train_data, ckpt, preprocess=spec.preprocess, model_config=spec.model_config,
           grid=GridConfig(pillar_size_m=spec.pillar_size_m, max_pillars=spec.max_pillars),
           config=TrainConfig(epochs=spec.epochs, batch_size=spec.batch_size, lr=spec.lr, seed=spec.seed),
