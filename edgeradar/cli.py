@@ -467,14 +467,17 @@ def bench_scale_cmd(
     if as_json:
         _print_json(result)
         return
-    table = Table(title=f"P3DP on {result['frames']} full-size frames (load average {result['load_average_1m']})")
-    for col in ("run", "workers", "frames/s", "efficiency", "read s", "graph s", "write s", "peak RSS/worker MB"):
+    load = result["load_average_1m"]
+    table = Table(title=f"P3DP on {result['frames']} full-size frames (load average {load['before']:.1f} -> "
+                        f"{load['after']:.1f})")
+    for col in ("run", "workers", "frames/s", "efficiency", "read s", "graph s", "write s", "CPU s/frame",
+                "peak RSS/worker MB"):
         table.add_column(col, justify="right")
     for name, r in result["runs"].items():
         eff = result["scaling_efficiency"].get(name)
         table.add_row(name, str(r["workers"]), f"{r['frames_per_s']:.3f}", "" if eff is None else f"{eff:.2f}",
                       *(f"{r['split_median_s'][k]:.2f}" for k in ("read_s", "graph_s", "write_s")),
-                      ", ".join(f"{m:.0f}" for m in r["peak_rss_mb_per_worker"]))
+                      f"{r['frame_cpu_median_s']:.2f}", ", ".join(f"{m:.0f}" for m in r["peak_rss_mb_per_worker"]))
     console.print(table)
     if result["ray_start_s"] is not None:
         console.print(f"Ray start: {result['ray_start_s']:.2f} s")
@@ -762,8 +765,9 @@ def eval_boxes(
 
 def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int], quick: bool,
                 models: Optional[list[str]], preprocess: Optional[list[str]], figures: Optional[Path], force: bool,
-                as_json: bool) -> None:
-    from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment
+                as_json: bool, scale=None) -> None:
+    from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment, sequential_map
+    from .scale.cells import CellMapper
     from .experiment.spec import table_rows
     from .experiment.table import claims_text, rich_table
 
@@ -777,7 +781,8 @@ def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int
             _fail(f"{figures} exists and is not empty; choose another --figures or pass --force")
     with progress_bar(f"experiment {table}", cells, enabled=not as_json) as adv:
         result = run_experiment(table, out, seeds=range(n_seeds), sizes=(QUICK_SIZES if quick else FULL_SIZES)[table],
-                                data=data, models=models, preprocess=preprocess, progress=adv)
+                                data=data, models=models, preprocess=preprocess, progress=adv,
+                                map_cells=CellMapper(scale) if scale is not None else sequential_map)
     if figures is not None:
         from .figures import write_experiment_figures  # engineer fig14's module (contract 3)
 
@@ -811,9 +816,13 @@ def _experiment_options(table: str):
                                                        "(repeatable)."),
         figures: Optional[Path] = typer.Option(None, "--figures", help="Also write the figures (PNG) to this folder."),
         force: bool = typer.Option(False, "--force", help="Replace an existing --figures folder."),
+        workers: Optional[int] = _workers_option(),
+        ray: bool = _ray_option(),
+        ray_address: Optional[str] = _ray_address_option(),
         as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object."),
     ) -> None:
-        _experiment(table, out, data, seeds, quick, models, preprocess, figures, force, as_json)
+        _experiment(table, out, data, seeds, quick, models, preprocess, figures, force, as_json,
+                    _scale(workers, ray, ray_address))
     return command
 
 
