@@ -109,7 +109,8 @@ def export_module(module: torch.nn.Module, example_inputs: tuple, path: str | Pa
 
 
 def onnx_session(path: str | Path, threads: int | None = None):
-    """An onnxruntime CPU session for ``path`` (all graph optimisations on, no spin-waiting).
+    """An onnxruntime CPU session for ``path`` with the runtime's options
+    (:func:`edgeradar_runtime.session_options`: all graph optimisations, no spin-waiting).
 
     Spinning is off: after a run, onnxruntime's intra-op threads otherwise spin for a while
     and take the cores from whatever runs next (another session, numpy), which on a 2-core
@@ -117,10 +118,6 @@ def onnx_session(path: str | Path, threads: int | None = None):
     graph timed after another graph.
     """
     import onnxruntime as ort
+    from edgeradar_runtime import session_options
 
-    opts = ort.SessionOptions()
-    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-    opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
-    if threads:
-        opts.intra_op_num_threads = threads
-    return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    return ort.InferenceSession(str(path), session_options(threads), providers=["CPUExecutionProvider"])

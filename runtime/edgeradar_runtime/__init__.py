@@ -11,6 +11,8 @@ input/output names, point columns, box coding). The training side (``edgeradar``
 
 - :class:`Pipeline`: open a bundle, ``detect_tensor`` / ``push`` / ``reset``, returning :class:`Detections`
 - :func:`bench_bundle`, :func:`check_bundle`: the ``edgeradar-runtime bench`` / ``check`` commands as functions
+- :func:`profile_bundle`: ``bench --profile-dir``, onnxruntime's per-operator profile of a bundle's graphs
+- :func:`session_options`: the onnxruntime session options every edgeradar session uses
 - rotated IoU (:func:`iou_bev`, :func:`iou_3d`), decoding and NMS (:func:`postprocess`)
 - the multi-frame history and padded graph inputs (:class:`FrameHistory`, :func:`pack_frames`)
 - errors: :class:`BundleError`, :class:`RuntimeInputError` (both :class:`EdgeRadarRuntimeError`)
@@ -23,11 +25,12 @@ from .bench import bench_bundle
 from .boxes import bev_corners, convex_intersection_area, iou_3d, iou_bev
 from .bundle_format import AnchorSpec, decode, direction_bin, encode, file_sha256, read_manifest
 from .check import check_bundle
+from .op_profile import profile_bundle
 from .errors import BundleError, EdgeRadarRuntimeError, RuntimeInputError
 from .frames import Frame, FrameHistory, as_real_array, check_frame, pack_frames, unpack_points
 from .pipeline import STAGES, Detections, Pipeline
 from .postprocess import PostProcess, postprocess, rotated_nms, sigmoid
-from .providers import PROVIDERS_ENV, THREADS_ENV, resolve_providers
+from .providers import PROVIDERS_ENV, THREADS_ENV, resolve_providers, session_options
 from .reference import ReferenceFrame, read_reference, write_reference
 from .strict_json import finite_or_null
 
@@ -37,5 +40,5 @@ __all__ = [
     "bench_bundle",
     "bev_corners", "bundle_format", "check_bundle", "check_frame", "convex_intersection_area", "decode",
     "direction_bin", "encode", "file_sha256", "finite_or_null", "iou_3d", "iou_bev", "pack_frames", "postprocess", "read_manifest",
-    "read_reference", "resolve_providers", "rotated_nms", "sigmoid", "unpack_points", "write_reference", "__version__",
+    "profile_bundle", "read_reference", "resolve_providers", "rotated_nms", "session_options", "sigmoid", "unpack_points", "write_reference", "__version__",
 ]

@@ -103,6 +103,31 @@ def bench_inputs(bundle: Path, manifest: dict, n: int) -> tuple[list[ReferenceFr
                            timestamp=ref[i % len(ref)].timestamp + span * (i // len(ref))) for i in range(n)], source
 
 
+def check_counts(where: str, frames, warmup) -> None:
+    """Refuse a frame count below 1 or a warm-up count below 0 (one line naming ``where``)."""
+    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
+        raise RuntimeInputError(f"{where}: frames {frames!r}; expected a positive integer")
+    if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
+        raise RuntimeInputError(f"{where}: warmup {warmup!r}; expected an integer >= 0")
+
+
+def bench_setup(where: str, bundle, frames, warmup, providers, threads) -> tuple:
+    """Checked arguments of a benchmark run: (bundle, manifest, kind, providers, threads, inputs, source)."""
+    check_counts(where, frames, warmup)
+    bundle = Path(bundle)
+    manifest = read_manifest(bundle)
+    inputs, source = bench_inputs(bundle, manifest, max(warmup, frames))
+    return (bundle, manifest, manifest["preprocess"]["kind"], resolve_providers(providers), resolve_threads(threads),
+            inputs, source)
+
+
+def time_memory_pass(tensor: np.ndarray) -> float:
+    """Milliseconds of one ``np.sum`` over ``tensor``: the memory pass."""
+    t0 = time.perf_counter()
+    np.sum(tensor)
+    return 1e3 * (time.perf_counter() - t0)
+
+
 def _summary(values_ms) -> dict:
     v = np.asarray(values_ms, dtype=np.float64)
     return {"median_ms": float(np.median(v)), "p99_ms": float(np.percentile(v, 99))}
@@ -132,9 +157,7 @@ def _run_path(open_pipe, kind: str, inputs: list[ReferenceFrame], warmup: int, f
                 stages[s].append(ms)
             boxes += len(det.scores)
             if memory_pass is not None:
-                t0 = time.perf_counter()
-                np.sum(frame.tensor)
-                memory_pass.append(1e3 * (time.perf_counter() - t0))
+                memory_pass.append(time_memory_pass(frame.tensor))
         peak = _peak_rss_mb()
     finally:
         pipe.close()
@@ -145,15 +168,8 @@ def _run_path(open_pipe, kind: str, inputs: list[ReferenceFrame], warmup: int, f
 def bench_bundle(bundle: str | Path, frames: int = 10, warmup: int = 2, providers=None, threads: int | None = None,
                  use_c: bool | None = None) -> dict:
     """Benchmark ``bundle`` (see the module docstring); ``use_c`` None: the C path when it is built."""
-    if isinstance(frames, bool) or not isinstance(frames, int) or frames < 1:
-        raise RuntimeInputError(f"bench: frames {frames!r}; expected a positive integer")
-    if isinstance(warmup, bool) or not isinstance(warmup, int) or warmup < 0:
-        raise RuntimeInputError(f"bench: warmup {warmup!r}; expected an integer >= 0")
-    bundle = Path(bundle)
-    manifest = read_manifest(bundle)
-    kind = manifest["preprocess"]["kind"]
-    providers, threads = resolve_providers(providers), resolve_threads(threads)
-    inputs, source = bench_inputs(bundle, manifest, max(warmup, frames))
+    bundle, manifest, kind, providers, threads, inputs, source = bench_setup("bench", bundle, frames, warmup,
+                                                                            providers, threads)
     memory_pass = [] if kind == "tensor" else None
     paths = {"python": _run_path(lambda: Pipeline(bundle, providers, threads), kind, inputs, warmup, frames,
                                    memory_pass),

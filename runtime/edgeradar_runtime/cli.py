@@ -1,7 +1,7 @@
 """The ``edgeradar-runtime`` command line: parses, calls one library function, prints.
 
     edgeradar-runtime run BUNDLE INPUT... [--json] [--out FILE [--force]]
-    edgeradar-runtime bench BUNDLE [--frames N] [--warmup N] [--no-c] [--json]
+    edgeradar-runtime bench BUNDLE [--frames N] [--warmup N] [--no-c] [--profile-dir [DIR] [--force]] [--json]
     edgeradar-runtime check BUNDLE [--no-c] [--json]
 
 common options: ``--providers LIST`` (comma list; default ``EDGERADAR_PROVIDERS``, else CPU),
@@ -22,6 +22,8 @@ from .errors import EdgeRadarRuntimeError, RuntimeInputError
 from .strict_json import finite_or_null
 
 EXIT_USAGE, EXIT_MISMATCH, EXIT_INTERRUPTED = 2, 1, 130
+TEMP_FOLDER = object()   # --profile-dir without a folder: profile_bundle makes a temporary one
+PRINTED_OPS = 5          # operator types the text output names per graph
 
 
 def _json_text(obj) -> str:
@@ -106,6 +108,15 @@ def _print_bench(r: dict) -> None:
             continue
         stages = "; ".join(f"{s} {v['median_ms']:.2f} (p99 {v['p99_ms']:.2f})" for s, v in p["stages"].items())
         print(f"{name}: {stages} ms; {p['fps']:.1f} FPS; peak RSS {p['peak_rss_mb']:.0f} MB; {p['boxes']} boxes")
+    if r.get("profile"):
+        _print_profile(r["profile"])
+
+
+def _print_profile(p: dict) -> None:
+    print(f"profile ({p['frames']} frames, onnxruntime's profiler; files in {p['dir']}):")
+    for graph, g in p["graphs"].items():
+        top = ", ".join(f"{o['op']} {100 * o['share']:.0f} %" for o in g["ops"][:PRINTED_OPS] if o["share"] is not None)
+        print(f"  {graph}: {g['node_ms_per_run']:.2f} ms of operators a frame: {top}")
 
 
 def _print_check(r: dict) -> None:
@@ -147,6 +158,10 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--frames", type=int, default=10, help="Timed frames [default: 10].")
     bench.add_argument("--warmup", type=int, default=2, help="Untimed frames first [default: 2].")
     bench.add_argument("--no-c", dest="use_c", action="store_false", default=None, help="Skip the C path.")
+    bench.add_argument("--profile-dir", nargs="?", const=TEMP_FOLDER, default=None, type=Path, metavar="DIR",
+                       help="Then profile the graphs by operator (onnxruntime's profiler, a separate run of the "
+                       "Python path): write its JSON files to DIR [without DIR: a new temporary folder].")
+    bench.add_argument("--force", action="store_true", help="Replace existing profile files in --profile-dir.")
 
     check = sub.add_parser("check", help="Replay the bundle's reference frames; exit 1 if the boxes differ.")
     common(check, "Print the result as one JSON object.")
@@ -169,6 +184,12 @@ def _dispatch(args) -> int:
         from .bench import bench_bundle
 
         result = bench_bundle(args.bundle, frames=args.frames, warmup=args.warmup, use_c=args.use_c, **opts)
+        if args.profile_dir is not None:
+            from .op_profile import profile_bundle
+
+            result["profile"] = profile_bundle(args.bundle, None if args.profile_dir is TEMP_FOLDER else
+                                               args.profile_dir, frames=args.frames, warmup=args.warmup,
+                                               force=args.force, **opts)
         _show(result, args.as_json, _print_bench)
         return 0
     from .check import check_bundle

@@ -39,6 +39,7 @@ from .providers import resolve_providers, resolve_threads, session_options
 __all__ = ["Detections", "Pipeline", "file_sha256", "read_manifest"]
 
 STAGES = ("preprocess", "detector", "postprocess")
+GRAPHS = ("preprocess", "model")  # the manifest's graph entries, in the order a frame runs them
 
 
 @dataclasses.dataclass
@@ -83,9 +84,13 @@ class Pipeline:
         see :mod:`edgeradar_runtime.providers`
     threads : onnxruntime intra-op threads, default ``None`` (``EDGERADAR_THREADS``, else all cores)
     verify : check the sha256 of every file the manifest lists (default True)
+    profile_dir : a folder for onnxruntime's per-operator profiler, default ``None`` (off): each
+        graph's session profiles every run; :meth:`end_profiling` writes the JSON files there
+        (:func:`edgeradar_runtime.profile_bundle` does this for a whole benchmark run)
     """
 
-    def __init__(self, bundle: str | Path, providers=None, threads: int | None = None, verify: bool = True):
+    def __init__(self, bundle: str | Path, providers=None, threads: int | None = None, verify: bool = True,
+                 profile_dir: str | Path | None = None):
         import onnxruntime as ort
 
         self.bundle = Path(bundle)
@@ -95,12 +100,15 @@ class Pipeline:
             verify_files(self.bundle, files)
         self.providers = resolve_providers(providers)
         self.threads = resolve_threads(threads)
-        opts = session_options(self.threads)
         sessions = []
-        for key in ("preprocess", "model"):
+        for key in GRAPHS:
             path = self.bundle / self.manifest[key]["graph"]
             if not path.is_file():
                 raise BundleError(f"{path}: missing from the bundle (the {key} graph)")
+            opts = session_options(self.threads)
+            if profile_dir is not None:
+                opts.enable_profiling = True
+                opts.profile_file_prefix = str(Path(profile_dir) / key)
             try:
                 sessions.append(ort.InferenceSession(str(path), opts, providers=self.providers))
             except Exception as exc:
@@ -188,6 +196,11 @@ class Pipeline:
         """Forget the frame history (a new sequence starts)."""
         if self.kind == "points":
             self.history.reset()
+
+    @_locked
+    def end_profiling(self) -> dict[str, Path]:
+        """Stop the profiler of a pipeline opened with ``profile_dir``; the JSON file of each graph."""
+        return {key: Path(sess.end_profiling()) for key, sess in zip(GRAPHS, (self.pre, self.model))}
 
     def close(self) -> None:
         """Release the onnxruntime sessions (the C pipeline's ``close``; the object is unusable after)."""

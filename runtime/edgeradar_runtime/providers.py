@@ -70,10 +70,20 @@ def resolve_threads(threads=None) -> int | None:
 
 
 def session_options(threads: int | None):
+    """onnxruntime session options of every edgeradar session: all graph optimisations, ``threads``
+    intra-op threads (None: onnxruntime's default), and no spin-waiting.
+
+    Spinning is off (as in the C library): after a run, spinning intra-op threads keep a core
+    busy for a while. Measured on the 2-core machine (docs/export.md#speed), an ``np.sum`` right
+    after a spinning P3DP session took 75 ms instead of 40 (so a memory pass timed between frames
+    looked slower than it is), and the loaded machine ran the graph itself slower (103 vs 75 ms);
+    on a vehicle computer spinning threads take the cores from the other processes.
+    """
     import onnxruntime as ort
 
     opts = ort.SessionOptions()
     opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
     if threads:
         opts.intra_op_num_threads = threads
     return opts

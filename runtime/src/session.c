@@ -136,6 +136,9 @@ int er_ort_options(const OrtApi *api, const er_open_options *opts, const char *p
     int rc = er_ort_check(api, api->CreateSessionOptions(&so), "session options");
     if (rc == ER_OK)
         rc = er_ort_check(api, api->SetSessionGraphOptimizationLevel(so, ORT_ENABLE_ALL), "session options");
+    if (rc == ER_OK) /* no spin-waiting after a run, as edgeradar_runtime.session_options (docs/export.md#speed) */
+        rc = er_ort_check(api, api->AddSessionConfigEntry(so, "session.intra_op.allow_spinning", "0"),
+                          "session options");
     if (rc == ER_OK && opts->intra_op_threads > 0)
         rc = er_ort_check(api, api->SetIntraOpNumThreads(so, opts->intra_op_threads), "session options");
     if (rc == ER_OK)
