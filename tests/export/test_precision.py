@@ -141,12 +141,18 @@ def test_int8_manifest_records_precision_and_calibration(int8_bundle, runtime_po
 
 @pytest.mark.slow
 def test_int8_detector_holds_quantized_ops_and_onnxruntime_fuses_them(int8_bundle, tmp_path):
-    ops = Counter(n.op_type for n in onnx.load(str(int8_bundle / "model.onnx")).graph.node)
-    assert ops["QuantizeLinear"] > 0 and ops["DequantizeLinear"] > 0 and ops["Conv"] > 0
-    assert quantized_op_count(int8_bundle / "model.onnx") >= ops["Conv"]
-    int8_weights = [i for i in onnx.load(str(int8_bundle / "model.onnx")).graph.initializer
-                    if i.data_type == onnx.TensorProto.INT8 and len(i.dims) == 4]
-    assert len(int8_weights) >= ops["Conv"]  # every convolution's weights stored as int8
+    graph = onnx.load(str(int8_bundle / "model.onnx")).graph
+    ops = Counter(n.op_type for n in graph.node)
+    assert ops["QuantizeLinear"] > 0 and ops["DequantizeLinear"] > 0 and quantized_op_count(int8_bundle / "model.onnx") > 0
+    keep_float = set(json.loads((int8_bundle / "manifest.json").read_text())["precision"]["details"]["float32_nodes"])
+    producer = {o: n for n in graph.node for o in n.output}
+    int8_weights = {i.name for i in graph.initializer if i.data_type == onnx.TensorProto.INT8}
+    convs = [n for n in graph.node if n.op_type in ("Conv", "ConvTranspose")]
+    assert keep_float and keep_float < {n.name for n in convs}  # the head's output convolutions
+    for conv in convs:
+        weight = producer.get(conv.input[1])
+        quantized = weight is not None and weight.op_type == "DequantizeLinear" and weight.input[0] in int8_weights
+        assert quantized == (conv.name not in keep_float), conv.name  # int8 weights, except the output layers
     opts = ort.SessionOptions()
     opts.optimized_model_filepath = str(tmp_path / "optimized.onnx")
     ort.InferenceSession(str(int8_bundle / "model.onnx"), opts, providers=["CPUExecutionProvider"])
