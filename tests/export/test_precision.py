@@ -237,3 +237,18 @@ def test_cli_missing_calibration_folder_is_one_error_line(runtime_point_bundle, 
                   "--precision", "int8", "--calibration", tmp_path / "no_such_dataset")
     assert_one_error_line(ran, "--calibration folder", "no_such_dataset not found")
     assert not (tmp_path / "b").exists()
+
+
+def test_float16_round_trips_between_float32_nodes_are_removed():
+    from onnx import TensorProto, helper
+
+    from edgeradar.export.precision import _drop_float16_round_trips
+
+    nodes = [helper.make_node("Cast", ["x"], ["x16"], to=TensorProto.FLOAT16, name="down"),
+             helper.make_node("Cast", ["x16"], ["x32"], to=TensorProto.FLOAT, name="up"),
+             helper.make_node("Floor", ["x32"], ["y"], name="cell_index")]
+    graph = helper.make_graph(nodes, "g", [helper.make_tensor_value_info("x", TensorProto.FLOAT, [3])],
+                              [helper.make_tensor_value_info("y", TensorProto.FLOAT, [3])])
+    assert _drop_float16_round_trips(graph) == 1
+    assert [n.name for n in graph.node] == ["up", "cell_index"] and graph.node[0].input[0] == "x"
+    onnx.checker.check_model(helper.make_model(graph), full_check=True)
