@@ -160,8 +160,8 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
     roi = Roi.from_dict(ckpt["model"]["roi"])
     calib, calib_record = None, None
     if prec.needs_calibration:  # before any graph is written: a missing folder fails fast
-        calib, calib_record = calibration_frames(ckpt, calibration, calibration_frame_count or
-                                                 DEFAULT_CALIBRATION_FRAMES, cache_dir, calib_default)
+        count = DEFAULT_CALIBRATION_FRAMES if calibration_frame_count is None else calibration_frame_count
+        calib, calib_record = calibration_frames(ckpt, calibration, count, cache_dir, calib_default)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = make_temporary_dir(out)
     try:

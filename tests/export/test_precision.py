@@ -47,6 +47,14 @@ def test_calibration_folder_missing_names_the_path(tmp_path):
     assert calibration_folder(recorded, tmp_path) == tmp_path
 
 
+@pytest.mark.parametrize("count", [0, -3, 2.5, True])
+def test_calibration_frame_count_must_be_a_positive_integer(count):
+    from edgeradar.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"--calibration-frames .*; expected an integer >= 1"):
+        calibration_frames({"training": {"dataset": "/nonexistent"}}, None, count)
+
+
 def test_registry_names_are_the_bundle_formats():
     assert PRECISION_METHODS.names() == PRECISIONS
     assert [PRECISION_METHODS.get(n).needs_calibration for n in PRECISIONS] == [False, False, True]
@@ -237,6 +245,9 @@ def test_cli_missing_calibration_folder_is_one_error_line(runtime_point_bundle, 
                   "--precision", "int8", "--calibration", tmp_path / "no_such_dataset")
     assert_one_error_line(ran, "--calibration folder", "no_such_dataset not found")
     assert not (tmp_path / "b").exists()
+    ran = run_cli("export", runtime_point_bundle.parent / "checkpoint.pt", "--out", tmp_path / "b",
+                  "--precision", "int8", "--calibration-frames", "0")
+    assert_one_error_line(ran, "--calibration-frames 0; expected an integer >= 1")
 
 
 def test_float16_round_trips_between_float32_nodes_are_removed():
@@ -252,3 +263,15 @@ def test_float16_round_trips_between_float32_nodes_are_removed():
     assert _drop_float16_round_trips(graph) == 1
     assert [n.name for n in graph.node] == ["up", "cell_index"] and graph.node[0].input[0] == "x"
     onnx.checker.check_model(helper.make_model(graph), full_check=True)
+
+
+@pytest.mark.slow
+def test_cli_json_reports_precision_and_lower_precision_parity(runtime_point_bundle, tmp_path):
+    ran = run_cli("export", runtime_point_bundle.parent / "checkpoint.pt", "--out", tmp_path / "b",
+                  "--precision", "fp16", "--reference-frames", "0", "--json")
+    assert ran.returncode == 0, ran.stderr
+    out = json.loads(ran.stdout)
+    assert out["precision"]["name"] == "fp16" and out["precision"]["graphs"]["model.onnx"] == "fp16"
+    lower = out["parity"]["lower_precision"]
+    assert lower["ok"] and lower["precision"] == "fp16" and lower["boxes_torch"] > 0
+    assert lower["score_max_abs"] <= lower["bounds"]["score_atol"]
