@@ -605,6 +605,17 @@ def eval_cmd(
         _print_scores(result, f"{checkpoint} ({result['model']}, {result['preprocess']}) on {data}")
 
 
+def _lower_precision_line(lower: dict, calib: dict | None) -> str:
+    bounds = lower["bounds"]
+    found = (f"{lower['confident_recall']:.0%} of {lower['confident_boxes']}" if lower["confident_boxes"]
+             else "none (no confident box; the score bound alone)")
+    line = (f"{lower['precision']} detector against the fp32 torch model: score error max {lower['score_max_abs']:.3g} "
+            f"(bound {bounds['score_atol']}); confident torch boxes found: {found} (bound "
+            f"{bounds['confident_recall']:.0%}); all boxes matched {lower['boxes_matched']} of {lower['boxes_torch']} "
+            f"torch / {lower['boxes_onnx']} bundle")
+    return line + (f"; calibrated on {calib['frames']} frames of {calib['dataset']}" if calib else "")
+
+
 @app.command("export")
 def export_cmd(
     checkpoint: Path = typer.Argument(..., help="Checkpoint written by edgeradar train."),
@@ -657,15 +668,8 @@ def export_cmd(
                   f"model.onnx ({manifest['files']['model.onnx']['bytes'] / 1e6:.2f} MB), manifest.json; opset {opset}")
     console.print(f"parity on {p['frames']} simulated frames: max |onnx - torch| {p['max_abs']:.2e}, max rel "
                   f"{p['max_rel']:.2e}, allclose {p['allclose']}, final boxes equal {p['boxes_equal']} ({p['boxes']} boxes)")
-    lower = p.get("lower_precision")
-    if lower:
-        calib = manifest["precision"]["calibration"]
-        console.print(f"{lower['precision']} detector against the fp32 torch model: score error max "
-                      f"{lower['score_max_abs']:.3g} (bound {lower['bounds']['score_atol']}); confident torch "
-                      f"boxes found {lower['confident_recall']} of {lower['confident_boxes']} (bound "
-                      f"{lower['bounds']['confident_recall']}); all boxes matched {lower['boxes_matched']} of "
-                      f"{lower['boxes_torch']} torch / {lower['boxes_onnx']} bundle"
-                      + (f"; calibrated on {calib['frames']} frames of {calib['dataset']}" if calib else ""))
+    if p.get("lower_precision"):
+        console.print(_lower_precision_line(p["lower_precision"], manifest["precision"]["calibration"]))
     if "reference" in manifest:
         console.print(f"{manifest['reference']['frames']} reference frames stored (edgeradar-runtime check {out})")
 
