@@ -633,13 +633,13 @@ def export_cmd(
                                   "int8 (static, calibrated on training frames); preprocessing stays fp32 "
                                   "(docs/export.md#precision)."),
     calibration: Optional[Path] = typer.Option(None, "--calibration", help="--precision int8: dataset whose "
-                                               "frames calibrate the quantization [default: the training "
-                                               "dataset the checkpoint records]."),
+                                               "frames calibrate the quantization (default: the training "
+                                               "dataset the checkpoint records)."),
     calibration_frames: Optional[int] = typer.Option(None, "--calibration-frames", help="--precision int8: "
-                                                     "frames to calibrate on, evenly spread [default: 32]."),
+                                                     "frames to calibrate on, evenly spread (default: 32)."),
     cache: Optional[Path] = typer.Option(None, "--cache", help="--precision int8: folder for the cached "
-                                         "preprocessing of the calibration frames (as edgeradar train) "
-                                         "[default ~/.cache/edgeradar or $EDGERADAR_CACHE]."),
+                                         "preprocessing of the calibration frames (as edgeradar train; "
+                                         "default: ~/.cache/edgeradar or $EDGERADAR_CACHE)."),
     calib_default: bool = _calib_default_option(),
     force: bool = typer.Option(False, "--force", help="Replace an existing bundle (only after the new one passed)."),
     as_json: bool = typer.Option(False, "--json", help="Print {files, parity, opset, precision} as JSON."),
