@@ -608,6 +608,17 @@ def eval_cmd(
         _print_scores(result, f"{checkpoint} ({result['model']}, {result['preprocess']}) on {data}")
 
 
+def _lower_precision_line(lower: dict, calib: dict | None) -> str:
+    bounds = lower["bounds"]
+    found = (f"{lower['confident_recall']:.0%} of {lower['confident_boxes']}" if lower["confident_boxes"]
+             else "none (no confident box; the score bound alone)")
+    line = (f"{lower['precision']} detector against the fp32 torch model: score error max {lower['score_max_abs']:.3g} "
+            f"(bound {bounds['score_atol']}); confident torch boxes found: {found} (bound "
+            f"{bounds['confident_recall']:.0%}); all boxes matched {lower['boxes_matched']} of {lower['boxes_torch']} "
+            f"torch / {lower['boxes_onnx']} bundle")
+    return line + (f"; calibrated on {calib['frames']} frames of {calib['dataset']}" if calib else "")
+
+
 @app.command("export")
 def export_cmd(
     checkpoint: Path = typer.Argument(..., help="Checkpoint written by edgeradar train."),
@@ -625,13 +636,13 @@ def export_cmd(
                                   "int8 (static, calibrated on training frames); preprocessing stays fp32 "
                                   "(docs/export.md#precision)."),
     calibration: Optional[Path] = typer.Option(None, "--calibration", help="--precision int8: dataset whose "
-                                               "frames calibrate the quantization [default: the training "
-                                               "dataset the checkpoint records]."),
+                                               "frames calibrate the quantization (default: the training "
+                                               "dataset the checkpoint records)."),
     calibration_frames: Optional[int] = typer.Option(None, "--calibration-frames", help="--precision int8: "
-                                                     "frames to calibrate on, evenly spread [default: 32]."),
+                                                     "frames to calibrate on, evenly spread (default: 32)."),
     cache: Optional[Path] = typer.Option(None, "--cache", help="--precision int8: folder for the cached "
-                                         "preprocessing of the calibration frames (as edgeradar train) "
-                                         "[default ~/.cache/edgeradar or $EDGERADAR_CACHE]."),
+                                         "preprocessing of the calibration frames (as edgeradar train; "
+                                         "default: ~/.cache/edgeradar or $EDGERADAR_CACHE)."),
     calib_default: bool = _calib_default_option(),
     force: bool = typer.Option(False, "--force", help="Replace an existing bundle (only after the new one passed)."),
     as_json: bool = typer.Option(False, "--json", help="Print {files, parity, opset, precision} as JSON."),
@@ -660,15 +671,8 @@ def export_cmd(
                   f"model.onnx ({manifest['files']['model.onnx']['bytes'] / 1e6:.2f} MB), manifest.json; opset {opset}")
     console.print(f"parity on {p['frames']} simulated frames: max |onnx - torch| {p['max_abs']:.2e}, max rel "
                   f"{p['max_rel']:.2e}, allclose {p['allclose']}, final boxes equal {p['boxes_equal']} ({p['boxes']} boxes)")
-    lower = p.get("lower_precision")
-    if lower:
-        calib = manifest["precision"]["calibration"]
-        console.print(f"{lower['precision']} detector against the fp32 torch model: score error max "
-                      f"{lower['score_max_abs']:.3g} (bound {lower['bounds']['score_atol']}); confident torch "
-                      f"boxes found {lower['confident_recall']} of {lower['confident_boxes']} (bound "
-                      f"{lower['bounds']['confident_recall']}); all boxes matched {lower['boxes_matched']} of "
-                      f"{lower['boxes_torch']} torch / {lower['boxes_onnx']} bundle"
-                      + (f"; calibrated on {calib['frames']} frames of {calib['dataset']}" if calib else ""))
+    if p.get("lower_precision"):
+        console.print(_lower_precision_line(p["lower_precision"], manifest["precision"]["calibration"]))
     if "reference" in manifest:
         console.print(f"{manifest['reference']['frames']} reference frames stored (edgeradar-runtime check {out})")
 

@@ -47,6 +47,14 @@ def test_calibration_folder_missing_names_the_path(tmp_path):
     assert calibration_folder(recorded, tmp_path) == tmp_path
 
 
+@pytest.mark.parametrize("count", [0, -3, 2.5, True])
+def test_calibration_frame_count_must_be_a_positive_integer(count):
+    from edgeradar.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"--calibration-frames .*; expected an integer >= 1"):
+        calibration_frames({"training": {"dataset": "/nonexistent"}}, None, count)
+
+
 def test_registry_names_are_the_bundle_formats():
     assert PRECISION_METHODS.names() == PRECISIONS
     assert [PRECISION_METHODS.get(n).needs_calibration for n in PRECISIONS] == [False, False, True]
@@ -141,12 +149,18 @@ def test_int8_manifest_records_precision_and_calibration(int8_bundle, runtime_po
 
 @pytest.mark.slow
 def test_int8_detector_holds_quantized_ops_and_onnxruntime_fuses_them(int8_bundle, tmp_path):
-    ops = Counter(n.op_type for n in onnx.load(str(int8_bundle / "model.onnx")).graph.node)
-    assert ops["QuantizeLinear"] > 0 and ops["DequantizeLinear"] > 0 and ops["Conv"] > 0
-    assert quantized_op_count(int8_bundle / "model.onnx") >= ops["Conv"]
-    int8_weights = [i for i in onnx.load(str(int8_bundle / "model.onnx")).graph.initializer
-                    if i.data_type == onnx.TensorProto.INT8 and len(i.dims) == 4]
-    assert len(int8_weights) >= ops["Conv"]  # every convolution's weights stored as int8
+    graph = onnx.load(str(int8_bundle / "model.onnx")).graph
+    ops = Counter(n.op_type for n in graph.node)
+    assert ops["QuantizeLinear"] > 0 and ops["DequantizeLinear"] > 0 and quantized_op_count(int8_bundle / "model.onnx") > 0
+    keep_float = set(json.loads((int8_bundle / "manifest.json").read_text())["precision"]["details"]["float32_nodes"])
+    producer = {o: n for n in graph.node for o in n.output}
+    int8_weights = {i.name for i in graph.initializer if i.data_type == onnx.TensorProto.INT8}
+    convs = [n for n in graph.node if n.op_type in ("Conv", "ConvTranspose")]
+    assert keep_float and keep_float < {n.name for n in convs}  # the head's output convolutions
+    for conv in convs:
+        weight = producer.get(conv.input[1])
+        quantized = weight is not None and weight.op_type == "DequantizeLinear" and weight.input[0] in int8_weights
+        assert quantized == (conv.name not in keep_float), conv.name  # int8 weights, except the output layers
     opts = ort.SessionOptions()
     opts.optimized_model_filepath = str(tmp_path / "optimized.onnx")
     ort.InferenceSession(str(int8_bundle / "model.onnx"), opts, providers=["CPUExecutionProvider"])
@@ -231,3 +245,33 @@ def test_cli_missing_calibration_folder_is_one_error_line(runtime_point_bundle, 
                   "--precision", "int8", "--calibration", tmp_path / "no_such_dataset")
     assert_one_error_line(ran, "--calibration folder", "no_such_dataset not found")
     assert not (tmp_path / "b").exists()
+    ran = run_cli("export", runtime_point_bundle.parent / "checkpoint.pt", "--out", tmp_path / "b",
+                  "--precision", "int8", "--calibration-frames", "0")
+    assert_one_error_line(ran, "--calibration-frames 0; expected an integer >= 1")
+
+
+def test_float16_round_trips_between_float32_nodes_are_removed():
+    from onnx import TensorProto, helper
+
+    from edgeradar.export.precision import _drop_float16_round_trips
+
+    nodes = [helper.make_node("Cast", ["x"], ["x16"], to=TensorProto.FLOAT16, name="down"),
+             helper.make_node("Cast", ["x16"], ["x32"], to=TensorProto.FLOAT, name="up"),
+             helper.make_node("Floor", ["x32"], ["y"], name="cell_index")]
+    graph = helper.make_graph(nodes, "g", [helper.make_tensor_value_info("x", TensorProto.FLOAT, [3])],
+                              [helper.make_tensor_value_info("y", TensorProto.FLOAT, [3])])
+    assert _drop_float16_round_trips(graph) == 1
+    assert [n.name for n in graph.node] == ["up", "cell_index"] and graph.node[0].input[0] == "x"
+    onnx.checker.check_model(helper.make_model(graph), full_check=True)
+
+
+@pytest.mark.slow
+def test_cli_json_reports_precision_and_lower_precision_parity(runtime_point_bundle, tmp_path):
+    ran = run_cli("export", runtime_point_bundle.parent / "checkpoint.pt", "--out", tmp_path / "b",
+                  "--precision", "fp16", "--reference-frames", "0", "--json")
+    assert ran.returncode == 0, ran.stderr
+    out = json.loads(ran.stdout)
+    assert out["precision"]["name"] == "fp16" and out["precision"]["graphs"]["model.onnx"] == "fp16"
+    lower = out["parity"]["lower_precision"]
+    assert lower["ok"] and lower["precision"] == "fp16" and lower["boxes_torch"] > 0
+    assert lower["score_max_abs"] <= lower["bounds"]["score_atol"]
