@@ -205,17 +205,17 @@ def preprocess_tensor(
     axes: Optional[Path] = typer.Option(None, "--axes", help="Folder with info_arr.mat and arr_doppler.mat for "
                                         "one input file (default: K-Radar's real axes, full-size shape only)."),
     k_percent: Optional[float] = typer.Option(None, "--k-percent", help="P3DP: candidates, top K % of ROI cells "
-                                              "by r^2-normalised power [default 10]."),
+                                              "by r^2-normalised power (default 10)."),
     keep: Optional[float] = typer.Option(None, "--keep", help="P3DP: percent of candidates kept, lowest density "
-                                         "first [default 50]."),
-    sigma1: Optional[float] = typer.Option(None, "--sigma1", help="P3DP: DoG inner sigma, cells [default 1]."),
-    sigma2: Optional[float] = typer.Option(None, "--sigma2", help="P3DP: DoG outer sigma, cells [default 2]."),
-    domain: Optional[str] = typer.Option(None, "--domain", help="P3DP: DoG on power in db or linear [default db]."),
+                                         "first (default 50)."),
+    sigma1: Optional[float] = typer.Option(None, "--sigma1", help="P3DP: DoG inner sigma, cells (default 1)."),
+    sigma2: Optional[float] = typer.Option(None, "--sigma2", help="P3DP: DoG outer sigma, cells (default 2)."),
+    domain: Optional[str] = typer.Option(None, "--domain", help="P3DP: DoG on power in db or linear (default db)."),
     percent: Optional[float] = typer.Option(None, "--percent", help="percentile: top percent of ROI cells by "
-                                            "power [default 5]."),
-    guard: Optional[str] = typer.Option(None, "--guard", help="cfar: guard half-widths R,A,E in cells [default 2,2,2]."),
-    train: Optional[str] = typer.Option(None, "--train", help="cfar: training half-widths R,A,E [default 4,4,4]."),
-    pfa: Optional[float] = typer.Option(None, "--pfa", help="cfar: probability of false alarm [default 1e-3]."),
+                                            "power (default 5)."),
+    guard: Optional[str] = typer.Option(None, "--guard", help="cfar: guard half-widths R,A,E in cells (default 2,2,2)."),
+    train: Optional[str] = typer.Option(None, "--train", help="cfar: training half-widths R,A,E (default 4,4,4)."),
+    pfa: Optional[float] = typer.Option(None, "--pfa", help="cfar: probability of false alarm (default 1e-3)."),
     with_density: bool = typer.Option(False, "--with-density", help="Append P3DP's density as a sixth column."),
     reference: bool = typer.Option(False, "--reference", help="Run the numpy/scipy reference instead of the torch graph."),
     force: bool = typer.Option(False, "--force", help="Replace an existing output folder (once complete)."),
@@ -272,11 +272,11 @@ def preprocess_points(
     method: str = typer.Option("mfkde", "--method", help="none | align | doppdrive | mfkde."),
     out: Path = typer.Option(..., "--out", help="Output folder: <sequence>/<frame>.npy + manifest.json."),
     history_frames: Optional[int] = typer.Option(None, "--history-frames", help="Frames aligned, current "
-                                                 "included [default 5; 1 for none]."),
+                                                 "included (default 5; 1 for none)."),
     bandwidth: Optional[float] = typer.Option(None, "--bandwidth", help="mfkde: kernel bandwidth h in metres "
-                                              "[default 0.5]."),
+                                              "(default 0.5)."),
     tolerance: Optional[float] = typer.Option(None, "--tolerance", help="doppdrive: largest predicted tangential "
-                                              "error of a kept older point, metres [default 0.5]."),
+                                              "error of a kept older point, metres (default 0.5)."),
     reference: bool = typer.Option(False, "--reference", help="Run the numpy/scipy (cKDTree) reference instead "
                                    "of the torch graph."),
     force: bool = typer.Option(False, "--force", help="Replace an existing output folder (once complete)."),
@@ -539,7 +539,7 @@ def train_cmd(
     with_density: bool = typer.Option(False, "--with-density", help="Tensor methods: add P3DP's density feature."),
     max_pillars: int = typer.Option(6000, "--max-pillars", help="Non-empty pillars the model holds per frame."),
     cache: Optional[Path] = typer.Option(None, "--cache", help="Folder for the cached preprocessing "
-                                         "[default ~/.cache/edgeradar or $EDGERADAR_CACHE]."),
+                                         "(default ~/.cache/edgeradar or $EDGERADAR_CACHE)."),
     resume: bool = typer.Option(False, "--resume", help="Continue the run saved in --out (an existing --out is "
                                 "otherwise refused)."),
     force: bool = typer.Option(False, "--force", help="Replace an existing --out checkpoint (when the first epoch "
@@ -622,16 +622,16 @@ def _lower_precision_line(lower: dict, calib: dict | None) -> str:
 @app.command("export")
 def export_cmd(
     checkpoint: Path = typer.Argument(..., help="Checkpoint written by edgeradar train."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Bundle folder to write [default: next to the "
-                                       "checkpoint, <name>_bundle]."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Bundle folder to write (default next to the "
+                                       "checkpoint, <name>_bundle)."),
     opset: int = typer.Option(18, "--opset", help="ONNX opset (18 by default; the dynamo exporter needs >= 18)."),
     fp16: bool = typer.Option(False, "--fp16", help="Store the detector's weights in float16 (compute stays "
                               "float32 on CPU)."),
     max_points: int = typer.Option(1024, "--max-points", help="Point bundles: most points per frame the graph holds."),
     reference_frames: Optional[int] = typer.Option(None, "--reference-frames", help="Simulated input frames stored "
                                                    "with the training side's boxes, for edgeradar-runtime check "
-                                                   "[default: 6 for point bundles, 0 for tensor bundles (260 MB a "
-                                                   "full-size frame)]."),
+                                                   "(default 6 for point bundles, 0 for tensor bundles (260 MB a "
+                                                   "full-size frame))."),
     precision: str = typer.Option("fp32", "--precision", help="The detector graph's arithmetic: fp32 | fp16 | "
                                   "int8 (static, calibrated on training frames); preprocessing stays fp32 "
                                   "(docs/export.md#precision)."),
@@ -692,7 +692,7 @@ def _dims(values: list[str]) -> dict[str, int]:
 @app.command("profile")
 def profile_cmd(
     candidates: Optional[list[Path]] = typer.Argument(None, help="Checkpoints, bundle folders or .onnx files "
-                                                      "[default: every bundle under the current folder]."),
+                                                      "(default every bundle under the current folder)."),
     target: str = typer.Option("rtx3090", "--target", help="A shipped target (rtx3090, jetson-orin-nx, "
                                "jetson-agx-orin, drive-orin, cpu-here) or a path to a .toml file."),
     data: Optional[Path] = typer.Option(None, "--data", help="Evaluate every candidate on this labelled dataset "
