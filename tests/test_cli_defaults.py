@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import re
 
-import click
 import pytest
+import typer
 import typer.main
 
 from edgeradar.cli import app
@@ -38,7 +38,7 @@ STATED = {  # (command path, option) -> the default it stands for
 
 def _option_help(path: tuple[str, ...], flag: str) -> str:
     command = typer.main.get_command(app)
-    ctx = click.Context(command)
+    ctx = typer.Context(command)
     for name in path:
         command = command.get_command(ctx, name)
     (param,) = [p for p in command.params if flag in p.opts]
