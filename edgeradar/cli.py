@@ -205,17 +205,17 @@ def preprocess_tensor(
     axes: Optional[Path] = typer.Option(None, "--axes", help="Folder with info_arr.mat and arr_doppler.mat for "
                                         "one input file (default: K-Radar's real axes, full-size shape only)."),
     k_percent: Optional[float] = typer.Option(None, "--k-percent", help="P3DP: candidates, top K % of ROI cells "
-                                              "by r^2-normalised power [default 10]."),
+                                              "by r^2-normalised power (default 10)."),
     keep: Optional[float] = typer.Option(None, "--keep", help="P3DP: percent of candidates kept, lowest density "
-                                         "first [default 50]."),
-    sigma1: Optional[float] = typer.Option(None, "--sigma1", help="P3DP: DoG inner sigma, cells [default 1]."),
-    sigma2: Optional[float] = typer.Option(None, "--sigma2", help="P3DP: DoG outer sigma, cells [default 2]."),
-    domain: Optional[str] = typer.Option(None, "--domain", help="P3DP: DoG on power in db or linear [default db]."),
+                                         "first (default 50)."),
+    sigma1: Optional[float] = typer.Option(None, "--sigma1", help="P3DP: DoG inner sigma, cells (default 1)."),
+    sigma2: Optional[float] = typer.Option(None, "--sigma2", help="P3DP: DoG outer sigma, cells (default 2)."),
+    domain: Optional[str] = typer.Option(None, "--domain", help="P3DP: DoG on power in db or linear (default db)."),
     percent: Optional[float] = typer.Option(None, "--percent", help="percentile: top percent of ROI cells by "
-                                            "power [default 5]."),
-    guard: Optional[str] = typer.Option(None, "--guard", help="cfar: guard half-widths R,A,E in cells [default 2,2,2]."),
-    train: Optional[str] = typer.Option(None, "--train", help="cfar: training half-widths R,A,E [default 4,4,4]."),
-    pfa: Optional[float] = typer.Option(None, "--pfa", help="cfar: probability of false alarm [default 1e-3]."),
+                                            "power (default 5)."),
+    guard: Optional[str] = typer.Option(None, "--guard", help="cfar: guard half-widths R,A,E in cells (default 2,2,2)."),
+    train: Optional[str] = typer.Option(None, "--train", help="cfar: training half-widths R,A,E (default 4,4,4)."),
+    pfa: Optional[float] = typer.Option(None, "--pfa", help="cfar: probability of false alarm (default 1e-3)."),
     with_density: bool = typer.Option(False, "--with-density", help="Append P3DP's density as a sixth column."),
     reference: bool = typer.Option(False, "--reference", help="Run the numpy/scipy reference instead of the torch graph."),
     force: bool = typer.Option(False, "--force", help="Replace an existing output folder (once complete)."),
@@ -272,11 +272,11 @@ def preprocess_points(
     method: str = typer.Option("mfkde", "--method", help="none | align | doppdrive | mfkde."),
     out: Path = typer.Option(..., "--out", help="Output folder: <sequence>/<frame>.npy + manifest.json."),
     history_frames: Optional[int] = typer.Option(None, "--history-frames", help="Frames aligned, current "
-                                                 "included [default 5; 1 for none]."),
+                                                 "included (default 5; 1 for none)."),
     bandwidth: Optional[float] = typer.Option(None, "--bandwidth", help="mfkde: kernel bandwidth h in metres "
-                                              "[default 0.5]."),
+                                              "(default 0.5)."),
     tolerance: Optional[float] = typer.Option(None, "--tolerance", help="doppdrive: largest predicted tangential "
-                                              "error of a kept older point, metres [default 0.5]."),
+                                              "error of a kept older point, metres (default 0.5)."),
     reference: bool = typer.Option(False, "--reference", help="Run the numpy/scipy (cKDTree) reference instead "
                                    "of the torch graph."),
     force: bool = typer.Option(False, "--force", help="Replace an existing output folder (once complete)."),
@@ -467,14 +467,17 @@ def bench_scale_cmd(
     if as_json:
         _print_json(result)
         return
-    table = Table(title=f"P3DP on {result['frames']} full-size frames (load average {result['load_average_1m']})")
-    for col in ("run", "workers", "frames/s", "efficiency", "read s", "graph s", "write s", "peak RSS/worker MB"):
+    load = result["load_average_1m"]
+    table = Table(title=f"P3DP on {result['frames']} full-size frames (load average {load['before']:.1f} -> "
+                        f"{load['after']:.1f})")
+    for col in ("run", "workers", "frames/s", "efficiency", "read s", "graph s", "write s", "CPU s/frame",
+                "peak RSS/worker MB"):
         table.add_column(col, justify="right")
     for name, r in result["runs"].items():
         eff = result["scaling_efficiency"].get(name)
         table.add_row(name, str(r["workers"]), f"{r['frames_per_s']:.3f}", "" if eff is None else f"{eff:.2f}",
                       *(f"{r['split_median_s'][k]:.2f}" for k in ("read_s", "graph_s", "write_s")),
-                      ", ".join(f"{m:.0f}" for m in r["peak_rss_mb_per_worker"]))
+                      f"{r['frame_cpu_median_s']:.2f}", ", ".join(f"{m:.0f}" for m in r["peak_rss_mb_per_worker"]))
     console.print(table)
     if result["ray_start_s"] is not None:
         console.print(f"Ray start: {result['ray_start_s']:.2f} s")
@@ -536,7 +539,7 @@ def train_cmd(
     with_density: bool = typer.Option(False, "--with-density", help="Tensor methods: add P3DP's density feature."),
     max_pillars: int = typer.Option(6000, "--max-pillars", help="Non-empty pillars the model holds per frame."),
     cache: Optional[Path] = typer.Option(None, "--cache", help="Folder for the cached preprocessing "
-                                         "[default ~/.cache/edgeradar or $EDGERADAR_CACHE]."),
+                                         "(default ~/.cache/edgeradar or $EDGERADAR_CACHE)."),
     resume: bool = typer.Option(False, "--resume", help="Continue the run saved in --out (an existing --out is "
                                 "otherwise refused)."),
     force: bool = typer.Option(False, "--force", help="Replace an existing --out checkpoint (when the first epoch "
@@ -605,30 +608,41 @@ def eval_cmd(
         _print_scores(result, f"{checkpoint} ({result['model']}, {result['preprocess']}) on {data}")
 
 
+def _lower_precision_line(lower: dict, calib: dict | None) -> str:
+    bounds = lower["bounds"]
+    found = (f"{lower['confident_recall']:.0%} of {lower['confident_boxes']}" if lower["confident_boxes"]
+             else "none (no confident box; the score bound alone)")
+    line = (f"{lower['precision']} detector against the fp32 torch model: score error max {lower['score_max_abs']:.3g} "
+            f"(bound {bounds['score_atol']}); confident torch boxes found: {found} (bound "
+            f"{bounds['confident_recall']:.0%}); all boxes matched {lower['boxes_matched']} of {lower['boxes_torch']} "
+            f"torch / {lower['boxes_onnx']} bundle")
+    return line + (f"; calibrated on {calib['frames']} frames of {calib['dataset']}" if calib else "")
+
+
 @app.command("export")
 def export_cmd(
     checkpoint: Path = typer.Argument(..., help="Checkpoint written by edgeradar train."),
-    out: Optional[Path] = typer.Option(None, "--out", help="Bundle folder to write [default: next to the "
-                                       "checkpoint, <name>_bundle]."),
+    out: Optional[Path] = typer.Option(None, "--out", help="Bundle folder to write (default next to the "
+                                       "checkpoint, <name>_bundle)."),
     opset: int = typer.Option(18, "--opset", help="ONNX opset (18 by default; the dynamo exporter needs >= 18)."),
     fp16: bool = typer.Option(False, "--fp16", help="Store the detector's weights in float16 (compute stays "
                               "float32 on CPU)."),
     max_points: int = typer.Option(1024, "--max-points", help="Point bundles: most points per frame the graph holds."),
     reference_frames: Optional[int] = typer.Option(None, "--reference-frames", help="Simulated input frames stored "
                                                    "with the training side's boxes, for edgeradar-runtime check "
-                                                   "[default: 6 for point bundles, 0 for tensor bundles (260 MB a "
-                                                   "full-size frame)]."),
+                                                   "(default 6 for point bundles, 0 for tensor bundles (260 MB a "
+                                                   "full-size frame))."),
     precision: str = typer.Option("fp32", "--precision", help="The detector graph's arithmetic: fp32 | fp16 | "
                                   "int8 (static, calibrated on training frames); preprocessing stays fp32 "
                                   "(docs/export.md#precision)."),
     calibration: Optional[Path] = typer.Option(None, "--calibration", help="--precision int8: dataset whose "
-                                               "frames calibrate the quantization [default: the training "
-                                               "dataset the checkpoint records]."),
+                                               "frames calibrate the quantization (default: the training "
+                                               "dataset the checkpoint records)."),
     calibration_frames: Optional[int] = typer.Option(None, "--calibration-frames", help="--precision int8: "
-                                                     "frames to calibrate on, evenly spread [default: 32]."),
+                                                     "frames to calibrate on, evenly spread (default: 32)."),
     cache: Optional[Path] = typer.Option(None, "--cache", help="--precision int8: folder for the cached "
-                                         "preprocessing of the calibration frames (as edgeradar train) "
-                                         "[default ~/.cache/edgeradar or $EDGERADAR_CACHE]."),
+                                         "preprocessing of the calibration frames (as edgeradar train; "
+                                         "default: ~/.cache/edgeradar or $EDGERADAR_CACHE)."),
     calib_default: bool = _calib_default_option(),
     force: bool = typer.Option(False, "--force", help="Replace an existing bundle (only after the new one passed)."),
     as_json: bool = typer.Option(False, "--json", help="Print {files, parity, opset, precision} as JSON."),
@@ -657,15 +671,8 @@ def export_cmd(
                   f"model.onnx ({manifest['files']['model.onnx']['bytes'] / 1e6:.2f} MB), manifest.json; opset {opset}")
     console.print(f"parity on {p['frames']} simulated frames: max |onnx - torch| {p['max_abs']:.2e}, max rel "
                   f"{p['max_rel']:.2e}, allclose {p['allclose']}, final boxes equal {p['boxes_equal']} ({p['boxes']} boxes)")
-    lower = p.get("lower_precision")
-    if lower:
-        calib = manifest["precision"]["calibration"]
-        console.print(f"{lower['precision']} detector against the fp32 torch model: score error max "
-                      f"{lower['score_max_abs']:.3g} (bound {lower['bounds']['score_atol']}); confident torch "
-                      f"boxes found {lower['confident_recall']} of {lower['confident_boxes']} (bound "
-                      f"{lower['bounds']['confident_recall']}); all boxes matched {lower['boxes_matched']} of "
-                      f"{lower['boxes_torch']} torch / {lower['boxes_onnx']} bundle"
-                      + (f"; calibrated on {calib['frames']} frames of {calib['dataset']}" if calib else ""))
+    if p.get("lower_precision"):
+        console.print(_lower_precision_line(p["lower_precision"], manifest["precision"]["calibration"]))
     if "reference" in manifest:
         console.print(f"{manifest['reference']['frames']} reference frames stored (edgeradar-runtime check {out})")
 
@@ -685,7 +692,7 @@ def _dims(values: list[str]) -> dict[str, int]:
 @app.command("profile")
 def profile_cmd(
     candidates: Optional[list[Path]] = typer.Argument(None, help="Checkpoints, bundle folders or .onnx files "
-                                                      "[default: every bundle under the current folder]."),
+                                                      "(default every bundle under the current folder)."),
     target: str = typer.Option("rtx3090", "--target", help="A shipped target (rtx3090, jetson-orin-nx, "
                                "jetson-agx-orin, drive-orin, cpu-here) or a path to a .toml file."),
     data: Optional[Path] = typer.Option(None, "--data", help="Evaluate every candidate on this labelled dataset "
@@ -762,8 +769,9 @@ def eval_boxes(
 
 def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int], quick: bool,
                 models: Optional[list[str]], preprocess: Optional[list[str]], figures: Optional[Path], force: bool,
-                as_json: bool) -> None:
-    from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment
+                as_json: bool, scale=None) -> None:
+    from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment, sequential_map
+    from .scale.cells import CellMapper
     from .experiment.spec import table_rows
     from .experiment.table import claims_text, rich_table
 
@@ -777,7 +785,8 @@ def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int
             _fail(f"{figures} exists and is not empty; choose another --figures or pass --force")
     with progress_bar(f"experiment {table}", cells, enabled=not as_json) as adv:
         result = run_experiment(table, out, seeds=range(n_seeds), sizes=(QUICK_SIZES if quick else FULL_SIZES)[table],
-                                data=data, models=models, preprocess=preprocess, progress=adv)
+                                data=data, models=models, preprocess=preprocess, progress=adv,
+                                map_cells=CellMapper(scale) if scale is not None else sequential_map)
     if figures is not None:
         from .figures import write_experiment_figures  # engineer fig14's module (contract 3)
 
@@ -811,9 +820,13 @@ def _experiment_options(table: str):
                                                        "(repeatable)."),
         figures: Optional[Path] = typer.Option(None, "--figures", help="Also write the figures (PNG) to this folder."),
         force: bool = typer.Option(False, "--force", help="Replace an existing --figures folder."),
+        workers: Optional[int] = _workers_option(),
+        ray: bool = _ray_option(),
+        ray_address: Optional[str] = _ray_address_option(),
         as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object."),
     ) -> None:
-        _experiment(table, out, data, seeds, quick, models, preprocess, figures, force, as_json)
+        _experiment(table, out, data, seeds, quick, models, preprocess, figures, force, as_json,
+                    _scale(workers, ray, ray_address))
     return command
 
 
@@ -932,8 +945,17 @@ def _print_demo_profile(step: dict) -> None:
 
 def _print_demo_c(step: dict) -> None:
     if not step["available"]:
-        console.print(f"C runtime not run: {step['reason']}. Build it with `{step['build']}` and rerun the demo.",
-                      highlight=False, markup=False)
+        console.print(f"{step['step']}: not run: {step['reason']}. Build it with `{step['build']}` and rerun the "
+                      "demo.", highlight=False, markup=False)
+        return
+    if "program" in step:
+        console.print(f"ran: {step['command']}", highlight=False, markup=False)
+        if "error" in step:
+            console.print(f"the example program failed: {step['error']}", highlight=False, markup=False)
+            return
+        console.print(f"{step['frames_with_the_same_box_count']} of {step['frames']} frames with the Python "
+                      f"runtime's box count; largest box difference {_num(step['max_abs_box_difference'], '{:.2e}')}",
+                      highlight=False)
         return
     console.print(f"{step['library']} (version {step['version']}): {step['frames_with_the_same_box_count']} of "
                   f"{step['frames']} frames with the Python runtime's box count; largest box difference "

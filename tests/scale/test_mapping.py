@@ -60,12 +60,25 @@ def test_a_partial_of_a_top_level_function_runs_in_workers():
     assert map_ordered(fn, range(5), workers=2) == [1, 2, 4, 8, 16]
 
 
-def test_the_experiment_cell_mapper_keeps_order_and_names_failed_cells():
+def test_the_experiment_cell_mapper_keeps_order_and_puts_a_failed_cell_in_its_place():
     from edgeradar.scale import ScaleOptions
-    from edgeradar.scale.cells import cell_mapper
+    from edgeradar.scale.cells import CellMapper, engine_record
 
-    map_cells = cell_mapper(ScaleOptions(workers=2))
+    map_cells = CellMapper(ScaleOptions(workers=2))
     assert map_cells(items.square, [3, 1, 2], None) == [9, 1, 4]
-    with pytest.raises(ItemsFailedError, match=r"1 of 4 cells failed \(the finished cells are cached.*\): 3: "
-                                              r"ValueError: item 3 is corrupt"):
-        map_cells(items.fail_on_three, [0, 1, 2, 3], None)
+    assert engine_record(map_cells) == {"engine": "local", "workers": 2}
+    results = map_cells(items.fail_on_three, [0, 1, 2, 3], None)
+    assert results[:3] == [0, 1, 4] and str(results[3]) == "ValueError: item 3 is corrupt"
+    assert engine_record(lambda fn, items, progress: []) == {"engine": "inline", "workers": 1}
+
+
+def test_each_of_two_workers_gets_its_share_of_the_cores_even_when_fns_module_imports_torch(tmp_path, monkeypatch):
+    import os
+    import sys
+
+    (tmp_path / "toptorch_items.py").write_text("import torch\n\n\ndef threads(_):\n    return torch.get_num_threads()\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import toptorch_items
+
+    assert map_ordered(toptorch_items.threads, range(2), workers=2) == [max(1, os.cpu_count() // 2)] * 2
+    sys.modules.pop("toptorch_items", None)
