@@ -467,14 +467,17 @@ def bench_scale_cmd(
     if as_json:
         _print_json(result)
         return
-    table = Table(title=f"P3DP on {result['frames']} full-size frames (load average {result['load_average_1m']})")
-    for col in ("run", "workers", "frames/s", "efficiency", "read s", "graph s", "write s", "peak RSS/worker MB"):
+    load = result["load_average_1m"]
+    table = Table(title=f"P3DP on {result['frames']} full-size frames (load average {load['before']:.1f} -> "
+                        f"{load['after']:.1f})")
+    for col in ("run", "workers", "frames/s", "efficiency", "read s", "graph s", "write s", "CPU s/frame",
+                "peak RSS/worker MB"):
         table.add_column(col, justify="right")
     for name, r in result["runs"].items():
         eff = result["scaling_efficiency"].get(name)
         table.add_row(name, str(r["workers"]), f"{r['frames_per_s']:.3f}", "" if eff is None else f"{eff:.2f}",
                       *(f"{r['split_median_s'][k]:.2f}" for k in ("read_s", "graph_s", "write_s")),
-                      ", ".join(f"{m:.0f}" for m in r["peak_rss_mb_per_worker"]))
+                      f"{r['frame_cpu_median_s']:.2f}", ", ".join(f"{m:.0f}" for m in r["peak_rss_mb_per_worker"]))
     console.print(table)
     if result["ray_start_s"] is not None:
         console.print(f"Ray start: {result['ray_start_s']:.2f} s")
@@ -766,10 +769,11 @@ def eval_boxes(
 
 def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int], quick: bool,
                 models: Optional[list[str]], preprocess: Optional[list[str]], figures: Optional[Path], force: bool,
-                as_json: bool) -> None:
-    from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment
+                as_json: bool, scale=None) -> None:
+    from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment, sequential_map
+    from .scale.cells import CellMapper
     from .experiment.spec import table_rows
-    from .experiment.table import LEGEND, claims_text, rich_table
+    from .experiment.table import claims_text, rich_table
 
     n_seeds = seeds if seeds is not None else (QUICK_SEEDS if quick else FULL_SEEDS)
     if n_seeds < 1:
@@ -781,7 +785,8 @@ def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int
             _fail(f"{figures} exists and is not empty; choose another --figures or pass --force")
     with progress_bar(f"experiment {table}", cells, enabled=not as_json) as adv:
         result = run_experiment(table, out, seeds=range(n_seeds), sizes=(QUICK_SIZES if quick else FULL_SIZES)[table],
-                                data=data, models=models, preprocess=preprocess, progress=adv)
+                                data=data, models=models, preprocess=preprocess, progress=adv,
+                                map_cells=CellMapper(scale) if scale is not None else sequential_map)
     if figures is not None:
         from .figures import write_experiment_figures  # engineer fig14's module (contract 3)
 
@@ -789,9 +794,8 @@ def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int
     if as_json:
         _print_json(result)
         return
-    console.print(rich_table(result))
-    console.print(LEGEND)
-    console.print("claims of the paper on these data:\n" + claims_text(result), markup=False)
+    Console(width=max(console.width, 170)).print(rich_table(result))  # 16 columns: never cut, a narrow terminal wraps
+    console.print("claims of the paper on these data:\n" + claims_text(result, markdown=False), markup=False)
     console.print(f"{result['cells']} cells ({result['cells_cached']} read back from the cache) in "
                   f"{result['wall_seconds'] / 60:.1f} min; {out / 'rows.json'}, {out / 'table.md'}"
                   + (f"; figures in {figures}" if figures is not None else ""), markup=False)
@@ -816,9 +820,13 @@ def _experiment_options(table: str):
                                                        "(repeatable)."),
         figures: Optional[Path] = typer.Option(None, "--figures", help="Also write the figures (PNG) to this folder."),
         force: bool = typer.Option(False, "--force", help="Replace an existing --figures folder."),
+        workers: Optional[int] = _workers_option(),
+        ray: bool = _ray_option(),
+        ray_address: Optional[str] = _ray_address_option(),
         as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object."),
     ) -> None:
-        _experiment(table, out, data, seeds, quick, models, preprocess, figures, force, as_json)
+        _experiment(table, out, data, seeds, quick, models, preprocess, figures, force, as_json,
+                    _scale(workers, ray, ray_address))
     return command
 
 
@@ -937,8 +945,17 @@ def _print_demo_profile(step: dict) -> None:
 
 def _print_demo_c(step: dict) -> None:
     if not step["available"]:
-        console.print(f"C runtime not run: {step['reason']}. Build it with `{step['build']}` and rerun the demo.",
-                      highlight=False, markup=False)
+        console.print(f"{step['step']}: not run: {step['reason']}. Build it with `{step['build']}` and rerun the "
+                      "demo.", highlight=False, markup=False)
+        return
+    if "program" in step:
+        console.print(f"ran: {step['command']}", highlight=False, markup=False)
+        if "error" in step:
+            console.print(f"the example program failed: {step['error']}", highlight=False, markup=False)
+            return
+        console.print(f"{step['frames_with_the_same_box_count']} of {step['frames']} frames with the Python "
+                      f"runtime's box count; largest box difference {_num(step['max_abs_box_difference'], '{:.2e}')}",
+                      highlight=False)
         return
     console.print(f"{step['library']} (version {step['version']}): {step['frames_with_the_same_box_count']} of "
                   f"{step['frames']} frames with the Python runtime's box count; largest box difference "
