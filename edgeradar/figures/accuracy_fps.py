@@ -12,6 +12,7 @@ FPS or a BEV AP cannot be placed: it is named in the figure, not dropped silentl
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 
 from ..errors import FormatError
@@ -41,8 +42,8 @@ def _spread(row: dict, key: str) -> float | None:
 
 def _fps_label(rows: list[dict]) -> str:
     bases = sorted({str(r["fps_basis"]) for r in rows if r.get("fps_basis")})
-    if len(bases) == 1:
-        return f"FPS ({bases[0]})"
+    if len(bases) == 1:  # wrapped: a basis is a sentence, wider than the axis
+        return textwrap.fill(f"FPS ({bases[0]})", width=70)
     return "FPS (as each row's fps_basis says)" if bases else "FPS"
 
 

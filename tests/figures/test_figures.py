@@ -126,7 +126,7 @@ def test_accuracy_fps_places_every_row_with_its_ens_and_both_budgets(tmp_path):
         ap_lines = [ln for ln in panel["lines"] if name in ln["label"] and "BEV AP >=" in ln["label"]]
         assert [ln["x"][0] for ln in fps_lines] == [budget.min_fps]
         assert [ln["y"][0] for ln in ap_lines] == [budget.min_bev_ap]
-    assert panel["xlabel"] == "FPS (exported bundle through edgeradar_runtime on this machine)"
+    assert panel["xlabel"].replace("\n", " ") == "FPS (exported bundle through edgeradar_runtime on this machine)"
 
 
 def test_accuracy_fps_refuses_a_row_value_that_is_not_a_number(tmp_path):
