@@ -9,6 +9,21 @@ from typing import Callable, Iterator
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 
+# how a progress field reads after the bar; other fields print as "name value"
+FIELD_WORDS = {"now": "running {}", "done": "done {}", "per_s": "{:.3g}/s", "left_s": "~{:.0f} s left"}
+
+
+def describe_fields(fields: dict) -> str:
+    """``{"now": "cell-3", "per_s": 0.21}`` -> ``"running cell-3  0.21/s"``."""
+    words = []
+    for key, value in fields.items():
+        if key in FIELD_WORDS and value is not None:
+            words.append(FIELD_WORDS[key].format(value))
+        else:
+            words.append(f"{key} {value:.4g}" if isinstance(value, float) else f"{key} {value}")
+    return "  ".join(words)
+
+
 @contextlib.contextmanager
 def progress_bar(description: str, total: int, enabled: bool = True) -> Iterator[Callable[..., None]]:
     """Yield ``advance(n=1, **fields)``; draws a bar on stderr when ``enabled`` and stderr is a terminal."""
@@ -21,7 +36,6 @@ def progress_bar(description: str, total: int, enabled: bool = True) -> Iterator
         task = prog.add_task(description, total=total, info="")
 
         def advance(n: int = 1, **fields) -> None:
-            info = "  ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in fields.items())
-            prog.update(task, advance=n, info=info)
+            prog.update(task, advance=n, info=describe_fields(fields))
 
         yield advance

@@ -69,8 +69,8 @@ def _workers_option():
                         "With --ray: CPUs of the local Ray instance, or the tasks in flight on a cluster.")
 
 
-def _ray_option():
-    return typer.Option(False, "--ray", help="Run the same per-frame function as Ray tasks on a local Ray instance "
+def _ray_option(unit: str = "per-frame"):
+    return typer.Option(False, "--ray", help=f"Run the same {unit} function as Ray tasks on a local Ray instance "
                         "(pip install 'edgeradar\\[ray]').")
 
 
@@ -79,10 +79,10 @@ def _ray_address_option():
                         "address such as ray://head:10001.")
 
 
-def _scale(workers: Optional[int], ray: bool, ray_address: Optional[str]):
+def _scale(workers: Optional[int], ray: bool, ray_address: Optional[str], for_experiment: bool = False):
     from .scale import ScaleOptions
 
-    options = ScaleOptions.from_cli(workers, ray, ray_address)
+    options = (ScaleOptions.for_experiment if for_experiment else ScaleOptions.from_cli)(workers, ray, ray_address)
     options.check_available()  # --ray without Ray installed: one line, before any work
     return options
 
@@ -625,8 +625,8 @@ def export_cmd(
     out: Optional[Path] = typer.Option(None, "--out", help="Bundle folder to write (default next to the "
                                        "checkpoint, <name>_bundle)."),
     opset: int = typer.Option(18, "--opset", help="ONNX opset (18 by default; the dynamo exporter needs >= 18)."),
-    fp16: bool = typer.Option(False, "--fp16", help="Store the detector's weights in float16 (compute stays "
-                              "float32 on CPU)."),
+    fp16: bool = typer.Option(False, "--fp16-weights", help="Store the detector's weights in float16: a smaller file, "
+                              "compute stays float32 (for float16 arithmetic see --precision fp16)."),
     max_points: int = typer.Option(1024, "--max-points", help="Point bundles: most points per frame the graph holds."),
     reference_frames: Optional[int] = typer.Option(None, "--reference-frames", help="Simulated input frames stored "
                                                    "with the training side's boxes, for edgeradar-runtime check "
@@ -820,13 +820,17 @@ def _experiment_options(table: str):
                                                        "(repeatable)."),
         figures: Optional[Path] = typer.Option(None, "--figures", help="Also write the figures (PNG) to this folder."),
         force: bool = typer.Option(False, "--force", help="Replace an existing --figures folder."),
-        workers: Optional[int] = _workers_option(),
-        ray: bool = _ray_option(),
+        workers: Optional[int] = typer.Option(None, "--workers", help="Cells run at once. Default: 1 on this "
+                                              "machine, so each cell's FPS is measured with the machine to itself; "
+                                              "with --ray the Ray CPUs. N > 1 runs N cells at once (worker "
+                                              "processes, or Ray tasks in flight) and rows.json records "
+                                              "fps_alongside."),
+        ray: bool = _ray_option("per-cell"),
         ray_address: Optional[str] = _ray_address_option(),
         as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object."),
     ) -> None:
         _experiment(table, out, data, seeds, quick, models, preprocess, figures, force, as_json,
-                    _scale(workers, ray, ray_address))
+                    _scale(workers, ray, ray_address, for_experiment=True))
     return command
 
 

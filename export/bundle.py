@@ -140,7 +140,7 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
     """
     prec = PRECISION_METHODS.get(precision)
     if fp16 and prec.name != DEFAULT_PRECISION:
-        raise ExportError(f"export: --fp16 (float16 weights, float32 compute) and --precision {prec.name} exclude "
+        raise ExportError(f"export: --fp16-weights (float16 weights, float32 compute) and --precision {prec.name} exclude "
                           f"each other")
     if not prec.needs_calibration and (calibration is not None or calibration_frame_count is not None):
         raise ExportError(f"export: --calibration / --calibration-frames apply to --precision "
@@ -188,9 +188,9 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
         if fp16:
             onnx.save(fp16_weights(onnx.load(str(tmp / MODEL_GRAPH))), str(tmp / MODEL_GRAPH))
             onnx.checker.check_model(str(tmp / MODEL_GRAPH), full_check=True)
-        details = {}
+        details = {"method": prec.description}  # in words, for whoever opens the manifest
         if prec.convert:
-            details = prec.convert(tmp / MODEL_GRAPH, calib)
+            details.update(prec.convert(tmp / MODEL_GRAPH, calib))
             onnx.checker.check_model(str(tmp / MODEL_GRAPH), full_check=True)
         facts = {
             "edgeradar_format": f"{FORMAT_NAME}/{FORMAT_VERSION}", "edgeradar_version": __version__,

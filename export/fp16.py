@@ -1,4 +1,4 @@
-"""Half-precision weights: ``--fp16``.
+"""Half-precision weights: ``--fp16-weights``.
 
 Every float32 initializer of at least ``min_elements`` values (the convolution and linear
 weights; not the small constants of the pillarization, which float16 cannot hold) is

@@ -242,7 +242,7 @@ PRECISION_METHODS.register("fp16", Precision(
     "float16 detector after the pillarization; inputs, outputs and the pillarization float32"))
 PRECISION_METHODS.register("int8", Precision(
     "int8", to_int8, True, LowerPrecisionBounds(score_atol=0.15, confident_recall=0.8),
-    "static int8 (QDQ) convolutions, linear maps and matrix products, calibrated on training frames"))
+    "static int8 (QDQ) convolutions, the head's output convolutions kept float32, calibrated on training frames"))
 assert PRECISION_METHODS.names() == PRECISIONS and DEFAULT_PRECISION in PRECISIONS  # one list of names
 
 

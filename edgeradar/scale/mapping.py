@@ -18,8 +18,11 @@ from .rate import Throughput
 DEFAULT_RETRIES = 2
 
 
-def _inline(fn: Callable, items: Sequence, names: Sequence[str], on_done: Callable[[int, Any], None]) -> None:
+def _inline(fn: Callable, items: Sequence, names: Sequence[str], on_done: Callable[[int, Any], None],
+            progress: Callable[..., None] | None = None) -> None:
     for i, item in enumerate(items):
+        if progress is not None:  # one item at a time: the bar can say which one runs
+            progress(0, now=names[i])
         try:
             value = fn(item)
         except Exception as exc:  # the item's own failure; KeyboardInterrupt goes through
@@ -36,7 +39,8 @@ def map_ordered(fn: Callable, items: Sequence, *, workers: int | None = None, ra
     ``workers``: 1 runs in this process; None = one per core. ``ray_address``: None (no Ray),
     ``"local"`` (a local Ray instance), ``"auto"`` or a cluster address. ``fn`` must be picklable
     (a top-level function or a ``functools.partial`` of one) unless it runs in this process.
-    ``progress(1, per_s=.., left_s=..)`` after each item; ``on_result(index, value)`` in the driver as
+    ``progress(1, per_s=.., left_s=..)`` after each item (and, in this process, ``progress(0, now=name)``
+    before it); ``on_result(index, value)`` in the driver as
     each item finishes (in completion order), e.g. to journal it. ``name(item)`` names a failed item.
     ``info``, when given, receives ``engine``, ``workers``, ``processes_started`` and for Ray ``start_s``.
     ``one_worker_pool``: with ``workers=1``, one worker process rather than this process (``bench scale``).
@@ -65,7 +69,7 @@ def map_ordered(fn: Callable, items: Sequence, *, workers: int | None = None, ra
 
         record["processes_started"] = map_local_pool(fn, items, options.resolved_workers(), names, retries, on_done)
     else:
-        _inline(fn, items, names, on_done)
+        _inline(fn, items, names, on_done, progress)
     if info is not None:
         info.update(record)
     return results

@@ -43,6 +43,13 @@ class ScaleOptions:
         address = ray_address if ray_address is not None else (RAY_LOCAL if ray else None)
         return cls(workers, address)
 
+    @classmethod
+    def for_experiment(cls, workers: int | None, ray: bool, ray_address: str | None) -> "ScaleOptions":
+        """As :meth:`from_cli`, but one cell at a time unless ``--workers`` or Ray is asked for: a cell
+        measures its row's FPS, which needs the machine to itself."""
+        asked = workers is not None or ray or ray_address is not None
+        return cls.from_cli(workers if asked else 1, ray, ray_address)
+
     @property
     def engine(self) -> str:
         if self.ray_address is not None:

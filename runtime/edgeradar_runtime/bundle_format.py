@@ -62,7 +62,7 @@ DEFAULT_MAX_POINTS = 1024          # points per frame a point graph holds (an AR
 # PRECISIONS, "graphs": {PREPROCESS_GRAPH: .., MODEL_GRAPH: ..}, "details": {..},
 # "calibration": {..} or null}. Only the detector graph changes precision; every graph's
 # inputs and outputs stay as listed above (float32), so a runtime runs any of them unchanged.
-# A bundle written before the entry existed computes in float32 (``--fp16`` stored weights only).
+# A bundle written before the entry existed computes in float32 (``--fp16-weights`` stored weights only).
 PRECISIONS = ("fp32", "fp16", "int8")
 DEFAULT_PRECISION = "fp32"
 

@@ -7,7 +7,7 @@ with the largest difference of any box value (x, y, z, l, w, h, yaw wrapped to
 [-pi, pi), vx, vy, score) against the stored boxes, paired greedily by their smallest
 difference (near-equal scores may leave NMS in either order). A frame whose box count differs fails
 whatever the values. The tolerance is the bundle's ``reference.boxes_atol`` (the export
-parity check's box tolerance: 1e-3, 2e-2 for ``--fp16`` bundles).
+parity check's box tolerance: 1e-3, 2e-2 for ``--fp16-weights`` bundles).
 """
 
 from __future__ import annotations

@@ -183,6 +183,10 @@ def _dispatch(args) -> int:
     if args.command == "bench":
         from .bench import bench_bundle
 
+        if args.profile_dir is not None and args.profile_dir is not TEMP_FOLDER:
+            from .op_profile import check_profile_dir
+
+            check_profile_dir(args.profile_dir, args.force)  # refused before the timed run, not after it
         result = bench_bundle(args.bundle, frames=args.frames, warmup=args.warmup, use_c=args.use_c, **opts)
         if args.profile_dir is not None:
             from .op_profile import profile_bundle

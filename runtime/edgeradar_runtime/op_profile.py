@@ -77,9 +77,8 @@ def summarise_profile(path: str | Path, skip_runs: int = 0) -> dict:
             "nodes": rows(by_node, "node")[:TOP_NODES]}
 
 
-def _output_dir(out_dir: str | Path | None, force: bool) -> Path:
-    if out_dir is None:
-        return Path(tempfile.mkdtemp(prefix="edgeradar-profile-"))
+def check_profile_dir(out_dir: str | Path, force: bool) -> Path:
+    """Refuse a ``--profile-dir`` that is a file or holds profiles (unless ``force``), before any work is done."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise RuntimeInputError(f"--profile-dir {out_dir}: exists and is not a folder")
@@ -87,6 +86,13 @@ def _output_dir(out_dir: str | Path | None, force: bool) -> Path:
     if existing and not force:
         raise RuntimeInputError(f"--profile-dir {out_dir}: {existing[0].name} exists; choose another folder "
                                 f"or pass --force")
+    return out_dir
+
+
+def _output_dir(out_dir: str | Path | None, force: bool) -> Path:
+    if out_dir is None:
+        return Path(tempfile.mkdtemp(prefix="edgeradar-profile-"))
+    out_dir = check_profile_dir(out_dir, force)
     out_dir.mkdir(parents=True, exist_ok=True)
     return out_dir
 

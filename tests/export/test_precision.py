@@ -30,7 +30,7 @@ def test_unknown_precision_is_one_error_line(tmp_path):
 @pytest.mark.parametrize("args, needle", [
     (("--calibration", "somewhere"), "--calibration / --calibration-frames apply to --precision int8, not fp32"),
     (("--precision", "fp16", "--calibration-frames", "8"), "apply to --precision int8, not fp16"),
-    (("--precision", "int8", "--fp16"), "--fp16 (float16 weights, float32 compute) and --precision int8"),
+    (("--precision", "int8", "--fp16-weights"), "--fp16-weights (float16 weights, float32 compute) and --precision int8"),
 ])
 def test_options_of_another_precision_are_refused(tmp_path, args, needle):
     assert_one_error_line(run_cli("export", tmp_path / "model.pt", *args), needle)

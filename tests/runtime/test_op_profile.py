@@ -80,3 +80,20 @@ def test_bench_profile_dir_without_a_folder_uses_a_temporary_one(runtime_point_b
     code = main(["bench", str(runtime_point_bundle), "--frames", "1", "--warmup", "0", "--no-c", "--profile-dir",
                  str(folder)])
     assert code == 2 and "exists; choose another folder" in capsys.readouterr().err
+
+
+def test_bench_refuses_a_used_profile_dir_before_the_timed_run(runtime_point_bundle, capsys, monkeypatch, tmp_path):
+    from edgeradar_runtime import bench
+    from edgeradar_runtime.op_profile import profile_files
+
+    used = tmp_path / "prof"
+    used.mkdir()
+    next(iter(profile_files(used).values())).write_text("{}")
+
+    def must_not_run(*_, **__):
+        raise AssertionError("the benchmark ran before --profile-dir was checked")
+
+    monkeypatch.setattr(bench, "bench_bundle", must_not_run)
+    code = main(["bench", str(runtime_point_bundle), "--no-c", "--profile-dir", str(used)])
+    err = capsys.readouterr().err
+    assert code == 2 and "exists; choose another folder or pass --force" in err

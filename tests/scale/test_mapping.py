@@ -82,3 +82,29 @@ def test_each_of_two_workers_gets_its_share_of_the_cores_even_when_fns_module_im
 
     assert map_ordered(toptorch_items.threads, range(2), workers=2) == [max(1, os.cpu_count() // 2)] * 2
     sys.modules.pop("toptorch_items", None)
+
+
+def test_in_this_process_progress_says_which_item_runs_before_it_runs():
+    calls = []
+    map_ordered(items.square, [2, 3], workers=1, name=lambda v: f"item-{v}",
+                progress=lambda n, **fields: calls.append((n, fields.get("now"))))
+    assert [c for c in calls if c[0] == 0] == [(0, "item-2"), (0, "item-3")]
+    assert calls[0] == (0, "item-2") and calls[1][0] == 1  # announced, then counted
+
+
+def test_progress_fields_read_as_words():
+    from edgeradar._progress import describe_fields
+
+    assert describe_fields({"now": "tensor-rtnh-p3dp-seed0"}) == "running tensor-rtnh-p3dp-seed0"
+    assert describe_fields({"per_s": 0.2134, "left_s": 123.4}) == "0.213/s  ~123 s left"
+    assert describe_fields({"frames": 3, "left_s": None}) == "frames 3  left_s None"
+
+
+def test_an_experiment_runs_one_cell_at_a_time_unless_asked():
+    from edgeradar.scale import ScaleOptions
+
+    assert ScaleOptions.for_experiment(None, False, None).record() == {"engine": "inline", "workers": 1}
+    assert ScaleOptions.for_experiment(2, False, None).record() == {"engine": "local", "workers": 2}
+    ray = ScaleOptions.for_experiment(None, True, None)
+    assert ray.engine == "ray" and ray.workers is None  # Ray: its CPUs decide
+    assert ScaleOptions.from_cli(None, False, None).workers is None  # the other commands: one per core

@@ -71,3 +71,35 @@ def test_the_ray_option_without_ray_is_one_error_line_from_the_command(small_ten
                            "--out", str(tmp_path / "o"), "--ray"], capture_output=True, text=True)
     assert proc.returncode == 2 and proc.stderr.strip() == f"error: {RAY_MISSING}"
     assert not (tmp_path / "o").exists()
+
+
+def _frame_bytes(out):
+    return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*.npy"))}
+
+
+@pytest.mark.slow
+def test_preprocess_tensor_on_ray_writes_the_bytes_of_a_one_process_run(local_ray, small_tensor_dataset, tmp_path):
+    import json
+
+    from edgeradar.preprocess.tensor_runner import preprocess_tensor_dataset
+
+    one = preprocess_tensor_dataset(small_tensor_dataset, tmp_path / "one", "p3dp", with_density=True)
+    on_ray = preprocess_tensor_dataset(small_tensor_dataset, tmp_path / "ray", "p3dp", with_density=True,
+                                       scale=ScaleOptions(workers=2, ray_address="local"))
+    assert len(_frame_bytes(tmp_path / "ray")) == 4
+    assert _frame_bytes(tmp_path / "ray") == _frame_bytes(tmp_path / "one")
+    assert (on_ray["engine"], on_ray["workers"]) == ("ray", 2) and one["engine"] == "inline"
+    a, b = (json.loads((tmp_path / d / "manifest.json").read_text()) for d in ("one", "ray"))
+    assert {k for k in a if a[k] != b[k]} == {"engine", "workers"}
+
+
+@pytest.mark.slow
+def test_preprocess_points_on_ray_writes_the_bytes_of_a_one_process_run(local_ray, point_dataset, tmp_path):
+    from edgeradar.preprocess.points_runner import preprocess_points_dataset
+
+    preprocess_points_dataset(point_dataset, tmp_path / "one", "mfkde")
+    on_ray = preprocess_points_dataset(point_dataset, tmp_path / "ray", "mfkde",
+                                       scale=ScaleOptions(workers=2, ray_address="local"))
+    assert len(_frame_bytes(tmp_path / "ray")) > 0
+    assert _frame_bytes(tmp_path / "ray") == _frame_bytes(tmp_path / "one")
+    assert on_ray["engine"] == "ray"
