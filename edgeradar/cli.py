@@ -18,6 +18,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from edgeradar_runtime.bundle_format import DEFAULT_PRECISION, PRECISIONS  # numpy only: no torch at startup
+
 from ._io import check_output, strict_json
 from ._progress import progress_bar
 from .errors import EdgeRadarError
@@ -457,7 +459,8 @@ def bench_scale_cmd(
     sequences: int = typer.Option(2, "--sequences", help="Simulated sequences (in a temporary folder)."),
     frames: int = typer.Option(4, "--frames", help="Frames per sequence: full-size, 260 MB .mat each."),
     seed: int = typer.Option(0, "--seed", help="Simulation seed."),
-    ray: bool = typer.Option(True, "--ray/--no-ray", help="Also run on a local Ray instance of 2 CPUs."),
+    ray: bool = typer.Option(True, "--with-ray/--no-ray", help="Also time a local Ray instance of 2 CPUs (the "
+                             "other commands' --ray runs the work on Ray)."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON (default: a table)."),
 ) -> None:
     """P3DP frames per second with 1 and 2 local workers and Ray: scaling efficiency, Ray's start, per-frame split."""
@@ -632,14 +635,14 @@ def export_cmd(
                                                    "with the training side's boxes, for edgeradar-runtime check "
                                                    "(default 6 for point bundles, 0 for tensor bundles (260 MB a "
                                                    "full-size frame))."),
-    precision: str = typer.Option("fp32", "--precision", help="The detector graph's arithmetic: fp32 | fp16 | "
-                                  "int8 (static, calibrated on training frames); preprocessing stays fp32 "
-                                  "(docs/export.md#precision)."),
+    precision: str = typer.Option(DEFAULT_PRECISION, "--precision", help="The detector graph's arithmetic: "
+                                  + " | ".join(PRECISIONS) + " (int8: static, calibrated on training frames); "
+                                  "preprocessing stays fp32 (docs/export.md#precision)."),
     calibration: Optional[Path] = typer.Option(None, "--calibration", help="--precision int8: dataset whose "
                                                "frames calibrate the quantization (default: the training "
                                                "dataset the checkpoint records)."),
     calibration_frames: Optional[int] = typer.Option(None, "--calibration-frames", help="--precision int8: "
-                                                     "frames to calibrate on, evenly spread (default: 32)."),
+                                                     "frames to calibrate on, evenly spread (default 32)."),
     cache: Optional[Path] = typer.Option(None, "--cache", help="--precision int8: folder for the cached "
                                          "preprocessing of the calibration frames (as edgeradar train; "
                                          "default: ~/.cache/edgeradar or $EDGERADAR_CACHE)."),
@@ -811,8 +814,8 @@ def _experiment_options(table: str):
                                             + ("K-Radar-layout tensor datasets." if table == "tensor" else
                                                "edgeradar point datasets or View-of-Delft folders.")
                                             + " Default: simulated, normal and adverse weather."),
-        seeds: Optional[int] = typer.Option(None, "--seeds", help="Training seeds per row (mean and spread); "
-                                            "default 3, with --quick 1."),
+        seeds: Optional[int] = typer.Option(None, "--seeds", help="Training seeds per row, for the mean and "
+                                            "spread (default 3; with --quick 1)."),
         quick: bool = typer.Option(False, "--quick", help="The same rows on fewer frames and epochs, one seed "
                                    "(under 10 minutes here)."),
         models: Optional[list[str]] = typer.Option(None, "--model", help="Only this detector's rows (repeatable)."),

@@ -13,6 +13,8 @@ import typer
 import typer.main
 
 from edgeradar.cli import app
+from edgeradar.experiment.spec import FULL_SEEDS, QUICK_SEEDS
+from edgeradar.export.calibration import DEFAULT_CALIBRATION_FRAMES
 from edgeradar.preprocess.align import ALIGNED_FRAMES
 from edgeradar.preprocess.cfar import CFARConfig
 from edgeradar.preprocess.doppdrive import DoppDriveConfig
@@ -33,6 +35,8 @@ STATED = {  # (command path, option) -> the default it stands for
     (("preprocess", "points"), "--history-frames"): ALIGNED_FRAMES,
     (("preprocess", "points"), "--bandwidth"): MFKDEConfig().bandwidth_m,
     (("preprocess", "points"), "--tolerance"): DoppDriveConfig().tangential_tolerance_m,
+    (("export",), "--calibration-frames"): DEFAULT_CALIBRATION_FRAMES,
+    (("experiment", "tensor"), "--seeds"): FULL_SEEDS,
 }
 
 
@@ -67,3 +71,7 @@ def test_help_shows_the_stated_defaults():
     result = CliRunner().invoke(app, ["preprocess", "tensor", "--help"], env={"COLUMNS": "200"})
     assert result.exit_code == 0
     assert "(default 10)" in result.output and "(default 2,2,2)" in result.output
+
+
+def test_seeds_help_states_the_quick_runs_seeds_too():
+    assert f"with --quick {QUICK_SEEDS}" in _option_help(("experiment", "tensor"), "--seeds")
