@@ -857,9 +857,10 @@ def figures_cmd(
     """Write the paper's figures as PNG: a simulated tensor frame with percentile, CA-CFAR and P3DP points; P3DP's
     power density; MF-KDE's density beside DoppDrive; and, given a RESULT, BEV AP versus FPS with ENS and budgets."""
     from .figures import read_result, write_figures
+    from .figures.experiment import figure_count
 
     doc = read_result(result) if result is not None else None
-    with progress_bar("figures", 3 + (doc is not None), enabled=not as_json) as adv:
+    with progress_bar("figures", figure_count(doc), enabled=not as_json) as adv:
         paths = write_figures(out, doc, seed=seed, force=force, inputs=(result,) if result else (), progress=adv)
     skipped = None if doc is not None else "accuracy versus FPS: no RESULT given (an experiment's rows.json)"
     if as_json:

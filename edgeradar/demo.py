@@ -34,10 +34,11 @@ import numpy as np
 
 from ._io import write_json, write_text
 from .data import KRadarDataset, point_sequences
+from .profile.targets import REFERENCE_TARGETS
 from .sim import simulate_points_dataset, simulate_tensor_dataset
 
 DEMO_MODEL = {"pfn_channels": 32, "channels": [32, 64, 64], "layers": [1, 2, 2], "upsample_channels": 32}
-PROFILE_TARGETS = ("rtx3090", "cpu-here")  # a desktop GPU (the paper's) estimated, and this machine measured
+PROFILE_TARGETS = REFERENCE_TARGETS  # a desktop GPU (the paper's) estimated, and this machine measured
 BUILD_C = "make -C runtime PYTHON=$PWD/.venv/bin/python"
 EXAMPLE_FRAMES = "er_detect_frames.txt"  # the sequence as the C example reads it
 BUNDLE_EVAL = "eval_pointpillars_mfkde_bundle.json"

@@ -17,9 +17,10 @@ from pathlib import Path
 
 from ..errors import FormatError
 from ..profile import load_target
+from ..profile.targets import REFERENCE_TARGETS
 from ._canvas import canvas
 
-BUDGET_TARGETS = ("rtx3090", "cpu-here")
+BUDGET_TARGETS = REFERENCE_TARGETS
 BUDGET_STYLES = ("--", ":")  # alternate, so that lines of different targets tell apart
 MARKERS = "osD^vP*X"
 PLACED = ("fps", "bev_ap")  # what a row needs to be drawn

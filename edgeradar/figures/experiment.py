@@ -31,6 +31,12 @@ FIGURE_FILES = {  # one home for the file names
     "accuracy_fps": "accuracy_fps.png",
 }
 ROW_KEYS = ("model", "preprocess")  # what every row must name
+SCENE_FIGURES = 3  # figures 1-3 (from a simulation); figure 4 needs a result
+
+
+def figure_count(result: dict | None) -> int:
+    """How many figures :func:`write_figures` writes (for a progress bar)."""
+    return SCENE_FIGURES + (result is not None)
 
 
 def check_result(result: dict, where: str = "result") -> list[dict]:

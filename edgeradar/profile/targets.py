@@ -43,6 +43,9 @@ from pathlib import Path
 
 from ..errors import ConfigError
 
+# the two targets the demo and the figures compare against: the paper's desktop GPU (a roofline estimate) and this
+# machine (measured)
+REFERENCE_TARGETS = ("rtx3090", "cpu-here")
 LATENCY_MODES = ("estimate", "measure")
 HARDWARE_TABLES = ("compute", "memory", "power")  # each one present needs its sources.<table> entry
 PRECISIONS = {"fp32": "fp32_tflops", "fp16": "fp16_tflops", "int8": "int8_tops"}
