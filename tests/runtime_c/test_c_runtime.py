@@ -16,6 +16,7 @@ import pytest
 import edgeradar_runtime
 from edgeradar_runtime import BundleError, Pipeline, RuntimeInputError, clib
 from edgeradar_runtime.clib import CPipeline
+from edgeradar_runtime.example_program import write_tensor_frames
 
 from .helpers import HERE, RUNTIME, compile_c, parse_example_output, write_point_frames
 
@@ -85,8 +86,8 @@ def _assert_rows_match(rows, det):
 
 
 def test_example_program_gives_pythons_boxes_on_tensor_frames(c_build, tmp_path, tensor_bundle, tensor_frames):
-    np.save(tmp_path / "frames.npy", tensor_frames)
-    got = _run_example(c_build, tmp_path, tensor_bundle, tmp_path / "frames.npy")
+    frames_file = write_tensor_frames(tmp_path / "frames.npy", tensor_frames)
+    got = _run_example(c_build, tmp_path, tensor_bundle, frames_file)
     py = Pipeline(tensor_bundle)
     assert len(got) == len(tensor_frames)
     for rows, frame in zip(got, tensor_frames):
