@@ -164,8 +164,13 @@ class CellSpec:
         return dataclasses.asdict(self)
 
     def config_hash(self) -> str:
-        """16 hex digits of SHA-256 over every field and the edgeradar version."""
-        blob = json.dumps({**self.to_dict(), "edgeradar_version": __version__}, sort_keys=True)
+        """16 hex digits of SHA-256 over every field, the edgeradar version and, past its first, the
+        model's revision (so cells cached before revisions existed keep their names)."""
+        fields = {**self.to_dict(), "edgeradar_version": __version__}
+        revision = MODELS.get(self.model).revision
+        if revision != 1:
+            fields["model_revision"] = revision
+        blob = json.dumps(fields, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def folder_name(self) -> str:

@@ -30,6 +30,10 @@ class Detector(nn.Module):
     """Base class; ``config`` is the model's frozen config dataclass."""
 
     name = "detector"
+    # the architecture's revision: a change that makes earlier weights meaningless raises it, and
+    # checkpoints and experiment caches record it (a checkpoint of another revision is refused)
+    revision = 1
+    revision_note = "the first"
 
     def __init__(self, config, features: tuple[str, ...], stats: dict | None, grid: GridConfig, roi=PAPER_ROI):
         super().__init__()
@@ -55,21 +59,25 @@ class Detector(nn.Module):
         """One frame -> (canvas (C, H, W), dropped (2,) int64)."""
         raise NotImplementedError
 
+    def batch_canvases(self, canvases: list) -> torch.Tensor:
+        """Frames' encodings -> the head's batched input (dense canvases: a stack)."""
+        return torch.stack(canvases)
+
     def head_maps(self, canvas: torch.Tensor):
         return self.head(self.backbone(canvas))
 
     def forward(self, points: torch.Tensor, mask: torch.Tensor):
         canvas, dropped = self.encode(points, mask)
-        cls, box, direction = self.head_maps(canvas.unsqueeze(0))
+        cls, box, direction = self.head_maps(self.batch_canvases([canvas]))
         return cls[0], box[0], direction[0], dropped
 
     def forward_batch(self, points: list[torch.Tensor], masks: list[torch.Tensor]):
         """Training forward over a list of frames; ``last_dropped`` keeps (points, pillars) dropped."""
         encoded = [self.encode(p, m) for p, m in zip(points, masks)]
         self.last_dropped = torch.stack([d for _, d in encoded]).sum(0).detach()
-        return self.head_maps(torch.stack([c for c, _ in encoded]))
+        return self.head_maps(self.batch_canvases([c for c, _ in encoded]))
 
     def describe(self) -> dict:
-        return {"name": self.name, "config": self.config.to_dict(), "features": list(self.features),
+        return {"name": self.name, "revision": self.revision, "config": self.config.to_dict(), "features": list(self.features),
                 "grid": self.grid.to_dict(), "bev_shape": list(self.bev_shape),
                 "anchors": self.anchor_spec.to_dict()}

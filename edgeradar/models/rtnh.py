@@ -2,11 +2,12 @@
 
 K-Radar's RTNH: 0.4 m voxels, 3 sparse-conv stages (64 / 128 / 256, strides 1 / 2 / 2),
 each collapsed in height by a conv whose kernel spans Z, upsampled by transposed convs
-and concatenated (768 channels) into an anchor head. Sparse convolutions do not export
-to ONNX, so this uses **dense 3-D convolutions** over the voxel grid (empty voxels are
-zeros), with a stride-2 first stage and smaller widths (16 / 32 / 64) so it trains on a
-CPU; the structure (voxel grid collapsed in height per stage, upsampled and fused BEV
-features, anchor head) is RTNH's.
+and concatenated (768 channels) into an anchor head. Here the stages are **sparse** as
+RTNH's (:mod:`.sparse`: gather-GEMM convolutions on the frame's active voxels, which export
+to ONNX as Gather, ScatterND, NonZero and MatMul), with a strided first convolution in
+every stage (stride 2 / 2 / 2, then a submanifold one) and smaller widths (16 / 32 / 64) so
+it trains on a CPU. The cost of the 3-D stages follows the frame's occupied voxels, not the
+grid; only the BEV maps after the height collapse (and the 2-D head) are dense.
 
 Voxel features: mean of the encoded point features and of the point offsets to the voxel
 centre, then a linear layer (RTNH-wide's "simplified PointNet").
@@ -23,6 +24,7 @@ from torch import nn
 from .._config import Interval, Triple, ValidatedConfig
 from .detector import Detector
 from .head import AnchorHead
+from .sparse import SparseConvBlock, SparseToBEV, SparseVolume, coords_of, linear_index
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,13 +37,11 @@ class RTNHConfig(ValidatedConfig):
                     "upsample_channels": Interval(1, 1024, integer=True)}
 
 
-def _conv3(c_in, c_out, stride):
-    return [nn.Conv3d(c_in, c_out, 3, stride=stride, padding=1, bias=False), nn.BatchNorm3d(c_out), nn.ReLU()]
-
-
 class RTNH(Detector):
     name = "rtnh"
     config_type = RTNHConfig
+    revision = 2
+    revision_note = "sparse 3-D convolutions; revision 1 ran dense Conv3d over the voxel grid"
 
     def __init__(self, config, features, stats, grid, roi):
         super().__init__(config, features, stats, grid, roi)
@@ -55,9 +55,9 @@ class RTNH(Detector):
         self.stages, self.to_bev, self.ups = nn.ModuleList(), nn.ModuleList(), nn.ModuleList()
         prev, z = config.voxel_channels, self.nz
         for i, c in enumerate(config.channels):
-            self.stages.append(nn.Sequential(*_conv3(prev, c, 2), *_conv3(c, c, 1)))
+            self.stages.append(nn.Sequential(SparseConvBlock(prev, c, 2), SparseConvBlock(c, c, 1)))
             z = (z + 1) // 2
-            self.to_bev.append(nn.Sequential(nn.Conv3d(c, c, (z, 1, 1), bias=False), nn.BatchNorm3d(c), nn.ReLU()))
+            self.to_bev.append(SparseToBEV(c, z))
             k = 2 ** i
             up = nn.Conv2d(c, config.upsample_channels, 1, bias=False) if k == 1 else \
                 nn.ConvTranspose2d(c, config.upsample_channels, k, stride=k, bias=False)
@@ -67,31 +67,39 @@ class RTNH(Detector):
         self.head = AnchorHead(3 * config.upsample_channels, self.anchor_spec.per_cell)
 
     def encode(self, points, mask):
+        """One frame -> (its occupied voxels as a :class:`SparseVolume`, dropped (2,) zeros)."""
         xyz = points[:, :3]
         idx = torch.floor((xyz - self.origin) / self.size).to(torch.int64)
         inside = mask & (idx[:, 0] >= 0) & (idx[:, 0] < self.nx) & (idx[:, 1] >= 0) & (idx[:, 1] < self.ny) \
             & (idx[:, 2] >= 0) & (idx[:, 2] < self.nz)
+        shape = (1, self.nz, self.ny, self.nx)
         cells = self.nx * self.ny * self.nz
-        vox = torch.where(inside, (idx[:, 2] * self.ny + idx[:, 1]) * self.nx + idx[:, 0], torch.full_like(idx[:, 0], cells))
+        zyx = torch.stack([torch.zeros_like(idx[:, 0]), idx[:, 2], idx[:, 1], idx[:, 0]], dim=1)
+        vox = torch.where(inside, linear_index(zyx, shape), torch.full_like(idx[:, 0], cells))
+        # one count per grid cell is the only grid-sized work; the frame's occupied voxels (a
+        # NonZero, ascending) are numbered from 1, and points outside the grid go to row 0
+        num = torch.zeros(cells + 1).index_add(0, vox, inside.to(xyz.dtype))
+        occupied = torch.nonzero(num[:-1] > 0)[:, 0]                                      # (V,)
+        rows = torch.zeros(cells + 1, dtype=torch.int64).index_put(
+            (occupied,), torch.arange(occupied.shape[0], dtype=torch.int64) + 1)
         centre = (idx.to(xyz.dtype) + 0.5) * self.size + self.origin
         feats = torch.cat([self.encoder(points), xyz - centre], dim=1) * inside.unsqueeze(1).to(xyz.dtype)
-        sums = torch.zeros(cells + 1, feats.shape[1]).index_add(0, vox, feats)
-        num = torch.zeros(cells + 1).index_add(0, vox, inside.to(xyz.dtype))
-        # only the frame's occupied voxels (a NonZero) get features; they are written straight
-        # into the (C, Z*Y*X) layout of the volume, so nothing costs the whole grid but its zeros
-        occupied = torch.nonzero(num[:-1] > 0)[:, 0]                                      # (V,)
-        mean = sums[occupied] / num[occupied].unsqueeze(1)
-        c = self.config.voxel_channels
-        voxel = self.voxel_fc(mean)                                                       # (V, C)
-        target = (torch.arange(c).unsqueeze(0) * cells + occupied.unsqueeze(1)).reshape(-1)
-        volume = torch.zeros(c * cells).index_put((target,), voxel.reshape(-1))
-        volume = volume.reshape(c, self.nz, self.ny, self.nx)
-        return volume, torch.zeros(2, dtype=torch.int64)
+        sums = torch.zeros(occupied.shape[0] + 1, feats.shape[1]).index_add(0, rows[vox], feats)
+        mean = sums[1:] / num[occupied].unsqueeze(1)
+        return SparseVolume(coords_of(occupied, shape), self.voxel_fc(mean), shape), torch.zeros(2, dtype=torch.int64)
+
+    def batch_canvases(self, volumes):
+        """Frames' voxels -> one volume, each frame's batch index in the first coordinate."""
+        if len(volumes) == 1:
+            return volumes[0]
+        coords = torch.cat([torch.cat([torch.full_like(v.coords[:, :1], b), v.coords[:, 1:]], dim=1)
+                            for b, v in enumerate(volumes)])
+        _, nz, ny, nx = volumes[0].shape
+        return SparseVolume(coords, torch.cat([v.feats for v in volumes]), (len(volumes), nz, ny, nx))
 
     def head_maps(self, volume):
-        x = volume
         outs = []
         for stage, to_bev, up in zip(self.stages, self.to_bev, self.ups):
-            x = stage(x)
-            outs.append(up(to_bev(x).squeeze(2)))
+            volume = stage(volume)
+            outs.append(up(to_bev(volume)))
         return self.head(torch.cat(outs, dim=1))

@@ -28,7 +28,7 @@ ELEMENTWISE_ATEN = frozenset(
     "atan2 atan cos sin floor ceil round clamp clamp_min clamp_max where ge gt le lt eq ne __and__ __or__ "
     "bitwise_not bitwise_and bitwise_or logical_not logical_and max min amax amin sum mean any all cumsum "
     "batch_norm layer_norm group_norm instance_norm masked_fill isnan isinf isfinite sign square reciprocal minimum "
-    "maximum "
+    "maximum floor_divide remainder max_pool1d max_pool2d max_pool3d "
     "scatter_add index_add erf".split())
 REDUCTION_ATEN = frozenset("sum mean max min amax amin any all".split())
 MOVEMENT_ATEN = frozenset(
@@ -43,7 +43,7 @@ ELEMENTWISE_ONNX = frozenset(
     "Floor Ceil Round Clip Where Greater GreaterOrEqual Less LessOrEqual Equal And Or Not Xor IsNaN IsInf Sign "
     "Max Min Mean Sum CumSum BatchNormalization LayerNormalization GroupNormalization InstanceNormalization "
     "ReduceSum ReduceMax ReduceMin ReduceMean ReduceProd ReduceL2 ArgMax ArgMin TopK LeakyRelu HardSigmoid "
-    "Mod BitShift Selu Elu Softplus Trilu".split())
+    "Mod BitShift Selu Elu Softplus Trilu MaxPool".split())
 REDUCTION_ONNX = frozenset(
     "ReduceSum ReduceMax ReduceMin ReduceMean ReduceProd ReduceL2 ArgMax ArgMin CumSum TopK".split())
 MOVEMENT_ONNX = frozenset(

@@ -128,9 +128,19 @@ def _check_entry_types(ckpt: dict, path: Path) -> None:
                               f"{type(ckpt['state_dict'][bad]).__name__}; expected a tensor")
 
 
+def check_model_revision(model_entry: dict, where: str) -> None:
+    """Refuse weights of another revision of the architecture (they would load, or half load, and mean nothing)."""
+    cls = MODELS.get(model_entry["name"])
+    saved = model_entry.get("revision", 1)  # checkpoints from before revisions were recorded hold the first
+    if saved != cls.revision:
+        raise CheckpointError(f"{where}: model {model_entry['name']!r} is revision {saved}; this edgeradar builds "
+                              f"revision {cls.revision} ({cls.revision_note}): retrain it")
+
+
 def model_from_checkpoint(ckpt: dict, where: str = "checkpoint"):
     """The detector of ``ckpt`` with its weights, in eval mode."""
     m = ckpt["model"]
+    check_model_revision(m, where)
     try:
         model = build_model(m["name"], m["config"], m["features"], m["feature_stats"],
                             GridConfig.from_dict(m["grid"]), Roi.from_dict(m["roi"]))

@@ -26,7 +26,7 @@ from ..models import GridConfig, build_model
 from ..models.features import feature_statistics
 from ..models.head import HeadConfig, assign_targets, detection_loss
 from ..models.registry import MODELS
-from .checkpoint import load_checkpoint, save_checkpoint
+from .checkpoint import check_model_revision, load_checkpoint, save_checkpoint
 from .data import Sample, dataset_summary, flip_y, load_samples, preprocess_spec
 
 TARGET_CLASS = {"tensor": KRADAR_CLASS[0], "points": POINT_CLASS[0]}  # the class the detector learns
@@ -106,6 +106,7 @@ def _train(model: str, data: str | Path, out: str | Path, preprocess: str = "p3d
         if ckpt["model"]["name"] != model or ckpt["preprocess"]["method"] != preprocess:
             raise CheckpointError(f"{out}: resuming a {ckpt['model']['name']} / {ckpt['preprocess']['method']} "
                                   f"checkpoint with --model {model} --preprocess {preprocess}")
+        check_model_revision(ckpt["model"], str(out))
     torch.manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
     stats = ckpt["model"]["feature_stats"] if ckpt else _stats(samples, spec, rng)

@@ -45,6 +45,18 @@ def test_the_hash_names_everything_the_cell_depends_on():
     assert base.folder_name().startswith("points-pointpillars-mfkde-seed0-")
 
 
+def test_the_hash_follows_the_models_revision_past_its_first(monkeypatch):
+    from edgeradar.models.pointpillars import PointPillars
+
+    first = _spec().config_hash()
+    monkeypatch.setattr(PointPillars, "revision", 2)
+    second = _spec().config_hash()
+    monkeypatch.setattr(PointPillars, "revision", 3)
+    assert len({first, second, _spec().config_hash()}) == 3
+    monkeypatch.setattr(PointPillars, "revision", 1)
+    assert _spec().config_hash() == first  # caches made before revisions were recorded keep their names
+
+
 def test_a_spec_pickles_for_other_processes():
     spec = _spec()
     assert pickle.loads(pickle.dumps(spec)) == spec

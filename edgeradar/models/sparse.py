@@ -1,0 +1,197 @@
+"""Sparse 3-D convolution as gathers and one matrix product, so it exports to ONNX.
+
+onnxruntime has no sparse convolution, and a dense ``Conv3d`` over the voxel grid costs the
+grid, not the frame. Here a volume holds only its active sites, coordinates ``(V, 4)``
+(batch, z, y, x) and features ``(V, C)``, and a 3 x 3 x 3 convolution is the gather-GEMM
+of spconv (SECOND, Yan et al. 2018; submanifold convolutions, Graham et al. 2018):
+
+1. output sites: a *submanifold* convolution (stride 1) keeps the input's sites; a *strided*
+   one makes active every output whose 3 x 3 x 3 window holds an active input;
+2. a look-up table over the input grid, one integer per cell, gives each site's row;
+3. each output site gathers its 27 neighbours' rows (a zero row where a neighbour is empty)
+   into ``(V_out, 27 C_in)`` and multiplies by the kernel laid out as ``(27 C_in, C_out)``.
+
+At every active output site the result equals a dense ``Conv3d`` (no bias) over the volume
+with zeros at empty sites; empty sites stay empty (zero), where a dense ``Conv3d -> BN ->
+ReLU`` would fill them with ReLU(BN(0)). :func:`dense_reference` is that definition in dense
+form, and the tests hold the two together. Only the look-up table (one int64 per cell) and
+the occupancy a strided convolution pools (one float per cell) cost the grid.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+@dataclasses.dataclass
+class SparseVolume:
+    """Active sites of a (B, Z, Y, X) voxel volume: distinct coordinates, in ascending linear order."""
+
+    coords: torch.Tensor             # (V, 4) int64: batch, z, y, x
+    feats: torch.Tensor              # (V, C)
+    shape: tuple[int, int, int, int]  # (B, Z, Y, X)
+
+    _rows: torch.Tensor | None = dataclasses.field(default=None, repr=False)
+
+    def linear(self) -> torch.Tensor:
+        return linear_index(self.coords, self.shape)
+
+    def with_feats(self, feats: torch.Tensor) -> "SparseVolume":
+        """The same sites (and their look-up table) with new features."""
+        return SparseVolume(self.coords, feats, self.shape, self._rows)
+
+    def rows(self) -> torch.Tensor:
+        """Row + 1 of every active cell of the padded grid, 0 for empty and padding cells; built once
+        per set of sites, then read by the submanifold convolution on them and the strided one after."""
+        if self._rows is None:
+            b, nz, ny, nx = self.shape
+            self._rows = torch.zeros(b * (nz + 2) * (ny + 2) * (nx + 2), dtype=torch.int64).index_put(
+                (_padded_index(self.coords, self.shape),), torch.arange(self.coords.shape[0], dtype=torch.int64) + 1)
+        return self._rows
+
+    def dense(self) -> torch.Tensor:
+        """(B, C, Z, Y, X), zeros at empty sites (for references and tests)."""
+        b, nz, ny, nx = self.shape
+        c = self.feats.shape[1]
+        grid = torch.zeros(b * nz * ny * nx, c, dtype=self.feats.dtype).index_put((self.linear(),), self.feats)
+        return grid.reshape(b, nz, ny, nx, c).permute(0, 4, 1, 2, 3)
+
+
+def linear_index(coords: torch.Tensor, shape) -> torch.Tensor:
+    """(V, 4) (b, z, y, x) -> (V,) row-major index into (B, Z, Y, X)."""
+    _, nz, ny, nx = shape
+    return ((coords[:, 0] * nz + coords[:, 1]) * ny + coords[:, 2]) * nx + coords[:, 3]
+
+
+def coords_of(linear: torch.Tensor, shape) -> torch.Tensor:
+    """Inverse of :func:`linear_index`: (V,) -> (V, 4) (b, z, y, x)."""
+    _, nz, ny, nx = shape
+    return torch.stack([linear // (nx * ny * nz), (linear // (nx * ny)) % nz, (linear // nx) % ny, linear % nx], dim=1)
+
+
+# Neighbours are found in a copy of the grid padded by one cell on each side, where the 27
+# neighbours of any cell are fixed offsets of its index and never wrap to another row: one
+# add per neighbour, no bounds checks.
+def _padded_index(coords: torch.Tensor, shape) -> torch.Tensor:
+    _, nz, ny, nx = shape
+    return ((coords[:, 0] * (nz + 2) + coords[:, 1] + 1) * (ny + 2) + coords[:, 2] + 1) * (nx + 2) + coords[:, 3] + 1
+
+
+def _neighbour_offsets(shape) -> torch.Tensor:
+    """(27,) padded-index offsets of the 3 x 3 x 3 window, in Conv3d's weight order (kz, ky, kx)."""
+    _, _, ny, nx = shape
+    return torch.tensor([dz * (ny + 2) * (nx + 2) + dy * (nx + 2) + dx
+                         for dz, dy, dx in itertools.product((-1, 0, 1), repeat=3)], dtype=torch.int64)
+
+
+def strided_shape(shape, stride: int) -> tuple[int, int, int, int]:
+    """Output shape of a 3 x 3 x 3, padding 1 convolution at ``stride``."""
+    b, *dims = shape
+    return (b, *((n - 1) // stride + 1 for n in dims))
+
+
+def strided_sites(volume: SparseVolume, stride: int) -> SparseVolume:
+    """The output sites (no features) of a 3 x 3 x 3, padding 1 convolution at ``stride``: the
+    outputs whose window holds an active input, a max-pool of the occupancy (one float per cell)."""
+    b, nz, ny, nx = volume.shape
+    occupancy = torch.zeros(b * nz * ny * nx).index_put((volume.linear(),), torch.ones_like(volume.feats[:, 0]))
+    reached = F.max_pool3d(occupancy.reshape(b, 1, nz, ny, nx), 3, stride=stride, padding=1)
+    out_shape = strided_shape(volume.shape, stride)
+    sites = torch.nonzero(reached.reshape(-1) > 0)[:, 0]                             # ascending: the order holds
+    return SparseVolume(coords_of(sites, out_shape), volume.feats[:0], out_shape)
+
+
+def kernel_matrix(weight: torch.Tensor) -> torch.Tensor:
+    """A ``Conv3d`` kernel (C_out, C_in, 3, 3, 3) as the (27 C_in, C_out) matrix of the gathered rows."""
+    c_out, c_in = weight.shape[:2]
+    return weight.permute(2, 3, 4, 1, 0).reshape(27 * c_in, c_out)
+
+
+def sparse_conv3d(volume: SparseVolume, kernel: torch.Tensor, out: SparseVolume, stride: int) -> torch.Tensor:
+    """(V_out, C_out) = the 3 x 3 x 3, padding 1 convolution (no bias) of ``volume`` at ``out``'s sites.
+
+    ``kernel``: :func:`kernel_matrix` of a ``Conv3d`` weight. Output o reads inputs o * stride - 1 + k.
+    """
+    c_in = volume.feats.shape[1]
+    scale = torch.tensor([1, stride, stride, stride], dtype=torch.int64)
+    centre = _padded_index(out.coords * scale, volume.shape)                           # input cell o * stride
+    neighbours = (centre.unsqueeze(1) + _neighbour_offsets(volume.shape)).reshape(-1)  # (V_out * 27,)
+    features = torch.cat([torch.zeros(1, c_in, dtype=volume.feats.dtype), volume.feats])
+    table = torch.index_select(features, 0, torch.index_select(volume.rows(), 0, neighbours))  # (V_out * 27, C_in)
+    return table.reshape(-1, 27 * c_in) @ kernel
+
+
+class SparseConvBlock(nn.Module):
+    """Conv3d (3 x 3 x 3, no bias) -> BatchNorm over the active sites -> ReLU.
+
+    ``stride`` 1 is submanifold (sites kept), ``stride`` > 1 strided (sites grow, then shrink
+    by the stride). The kernel is an ``nn.Conv3d``'s, so sizes and checkpoints read as one.
+    """
+
+    def __init__(self, c_in: int, c_out: int, stride: int):
+        super().__init__()
+        self.stride = stride
+        self.conv = nn.Conv3d(c_in, c_out, 3, stride=stride, padding=1, bias=False)
+        self.norm = nn.BatchNorm1d(c_out)
+
+    def forward(self, volume: SparseVolume) -> SparseVolume:
+        out = volume if self.stride == 1 else strided_sites(volume, self.stride)
+        if self.training:
+            y = sparse_conv3d(volume, kernel_matrix(self.conv.weight), out, self.stride)
+            return out.with_feats(torch.relu(self.norm(y) if y.shape[0] > 1 else y))  # batch statistics need 2 sites
+        # inference: the norm folded into the kernel, one product and one add per site (no
+        # BatchNormalization node, whose size checks a frame without voxels would trip). The
+        # exported constants are named after their last ops, ``mul`` and ``sub``, which is how
+        # the profiler's ONNX counter knows them for a folded norm (2 x C_out trained values).
+        n = self.norm
+        scale = n.weight * torch.rsqrt(n.running_var + n.eps)
+        y = sparse_conv3d(volume, kernel_matrix(self.conv.weight) * scale, out, self.stride) \
+            + (n.bias - n.running_mean * scale)
+        return out.with_feats(torch.relu(y))
+
+
+class SparseToBEV(nn.Module):
+    """Collapse Z: a ``Conv3d`` whose kernel spans the volume's height (RTNH's), then BN and ReLU
+    on the (dense) BEV map. The active sites are laid out as (B*Y*X, Z*C), zeros elsewhere,
+    so the convolution is one matrix product over BEV cells, not over voxels."""
+
+    def __init__(self, channels: int, nz: int):
+        super().__init__()
+        self.nz = nz
+        self.conv = nn.Conv3d(channels, channels, (nz, 1, 1), bias=False)
+        self.norm = nn.BatchNorm2d(channels)
+
+    def forward(self, volume: SparseVolume) -> torch.Tensor:
+        b, nz, ny, nx = volume.shape
+        c = volume.feats.shape[1]
+        bev = (volume.coords[:, 0] * ny + volume.coords[:, 2]) * nx + volume.coords[:, 3]
+        columns = torch.zeros(b * ny * nx, nz, c, dtype=volume.feats.dtype).index_put(
+            (bev, volume.coords[:, 1]), volume.feats)
+        kernel = self.conv.weight[:, :, :, 0, 0].permute(2, 1, 0).reshape(nz * c, -1)   # (Z*C, C_out)
+        maps = (columns.reshape(b * ny * nx, nz * c) @ kernel).reshape(b, ny, nx, -1).permute(0, 3, 1, 2)
+        return torch.relu(self.norm(maps))
+
+
+def dense_reference(volume: SparseVolume, blocks, to_bev: SparseToBEV) -> tuple[torch.Tensor, torch.Tensor]:
+    """The same network in dense form (eval mode): ``F.conv3d`` over the zero-filled volume, BN
+    as the per-channel affine map, ReLU, then zeros outside the active mask (a strided block's
+    mask: any active input in the window, a 3 x 3 x 3 max-pool). Returns (BEV map, final mask)."""
+    x = volume.dense()
+    mask = (torch.zeros_like(x[:, :1]).index_put(
+        (volume.coords[:, 0], torch.zeros_like(volume.coords[:, 0]), *volume.coords[:, 1:].unbind(1)),
+        torch.ones(len(volume.coords))) > 0).to(x.dtype)
+    for block in blocks:
+        if block.stride != 1:
+            mask = F.max_pool3d(mask, 3, stride=block.stride, padding=1)
+        y = F.conv3d(x, block.conv.weight, stride=block.stride, padding=1)
+        n = block.norm
+        scale = n.weight / torch.sqrt(n.running_var + n.eps)
+        y = (y - n.running_mean.view(1, -1, 1, 1, 1)) * scale.view(1, -1, 1, 1, 1) + n.bias.view(1, -1, 1, 1, 1)
+        x = torch.relu(y) * mask
+    bev = F.conv3d(x, to_bev.conv.weight).squeeze(2)
+    return torch.relu(to_bev.norm(bev)), mask
