@@ -327,6 +327,8 @@ def bench_speed_cmd(
                                  "one edgeradar export uses for that graph: dynamo for tensor graphs, torchscript "
                                  "for point graphs, by measurement)."),
     seed: int = typer.Option(0, "--seed", help="Scene seed."),
+    models: Optional[list[str]] = typer.Option(None, "--model", help="With --only detectors: only this detector "
+                                               "(repeatable; default every registered model)."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON (default: a table)."),
 ) -> None:
     """Time the preprocessing: numpy reference, torch module and ONNX graph side by side, as ratios."""
@@ -335,6 +337,14 @@ def bench_speed_cmd(
     if exporter == "auto":
         exporter = PREFERRED_EXPORTER[{"tensor": "tensor", "points": "points"}.get(only, "model")]
     from .errors import ConfigError
+
+    if models and only != "detectors":
+        raise ConfigError(f"bench speed: --model applies to --only detectors, not --only {only}")
+    if models:
+        from .models import MODELS
+
+        for name in models:
+            MODELS.get(name)  # an unknown name is refused before anything is exported
 
     if only == "tensor":
         from .bench.speed import bench_tensor
@@ -347,7 +357,7 @@ def bench_speed_cmd(
     elif only == "detectors":
         from .bench.speed import bench_detectors
 
-        result = bench_detectors(repeat=repeat, seed=seed, exporter=exporter)
+        result = bench_detectors(repeat=repeat, seed=seed, models=models, exporter=exporter)
     else:
         raise ConfigError(f"bench speed: --only expects tensor, points or detectors, got {only!r}")
     if as_json:

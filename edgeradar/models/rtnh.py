@@ -24,7 +24,7 @@ from torch import nn
 from .._config import Interval, Triple, ValidatedConfig
 from .detector import Detector
 from .head import AnchorHead
-from .sparse import SparseConvBlock, SparseToBEV, SparseVolume, coords_of, linear_index
+from .sparse import SparseConvBlock, SparseToBEV, SparseVolume, coords_of_padded, padded_index, padded_shape
 
 
 @dataclasses.dataclass(frozen=True)
@@ -73,20 +73,22 @@ class RTNH(Detector):
         inside = mask & (idx[:, 0] >= 0) & (idx[:, 0] < self.nx) & (idx[:, 1] >= 0) & (idx[:, 1] < self.ny) \
             & (idx[:, 2] >= 0) & (idx[:, 2] < self.nz)
         shape = (1, self.nz, self.ny, self.nx)
-        cells = self.nx * self.ny * self.nz
         zyx = torch.stack([torch.zeros_like(idx[:, 0]), idx[:, 2], idx[:, 1], idx[:, 0]], dim=1)
-        vox = torch.where(inside, linear_index(zyx, shape), torch.full_like(idx[:, 0], cells))
-        # one count per grid cell is the only grid-sized work; the frame's occupied voxels (a
-        # NonZero, ascending) are numbered from 1, and points outside the grid go to row 0
-        num = torch.zeros(cells + 1).index_add(0, vox, inside.to(xyz.dtype))
-        occupied = torch.nonzero(num[:-1] > 0)[:, 0]                                      # (V,)
-        rows = torch.zeros(cells + 1, dtype=torch.int64).index_put(
+        # voxels are numbered in the padded grid the convolutions look neighbours up in; points
+        # outside the grid go to its first cell, a padding cell (never active: they weigh 0)
+        cell = torch.where(inside, padded_index(zyx, shape), torch.zeros_like(idx[:, 0]))
+        num = torch.zeros(math.prod(padded_shape(shape))).index_add(0, cell, inside.to(xyz.dtype))
+        occupied = torch.nonzero(num > 0)[:, 0]                                           # (V,) ascending
+        # row + 1 of each occupied voxel (0: empty): one table over the grid, the only grid-sized
+        # work besides the counts; it is also the volume's look-up table for the first convolution
+        rows = torch.zeros(num.shape[0], dtype=torch.int64).index_put(
             (occupied,), torch.arange(occupied.shape[0], dtype=torch.int64) + 1)
         centre = (idx.to(xyz.dtype) + 0.5) * self.size + self.origin
         feats = torch.cat([self.encoder(points), xyz - centre], dim=1) * inside.unsqueeze(1).to(xyz.dtype)
-        sums = torch.zeros(occupied.shape[0] + 1, feats.shape[1]).index_add(0, rows[vox], feats)
+        sums = torch.zeros(occupied.shape[0] + 1, feats.shape[1]).index_add(0, rows[cell], feats)
         mean = sums[1:] / num[occupied].unsqueeze(1)
-        return SparseVolume(coords_of(occupied, shape), self.voxel_fc(mean), shape), torch.zeros(2, dtype=torch.int64)
+        volume = SparseVolume(coords_of_padded(occupied, shape), self.voxel_fc(mean), shape, rows)
+        return volume, torch.zeros(2, dtype=torch.int64)
 
     def batch_canvases(self, volumes):
         """Frames' voxels -> one volume, each frame's batch index in the first coordinate."""

@@ -15,7 +15,7 @@ At every active output site the result equals a dense ``Conv3d`` (no bias) over 
 with zeros at empty sites; empty sites stay empty (zero), where a dense ``Conv3d -> BN ->
 ReLU`` would fill them with ReLU(BN(0)). :func:`dense_reference` is that definition in dense
 form, and the tests hold the two together. Only the look-up table (one int64 per cell) and
-the occupancy a strided convolution pools (one float per cell) cost the grid.
+the occupancy a strided convolution pools from it (one float per cell) cost the grid.
 """
 
 from __future__ import annotations
@@ -49,9 +49,9 @@ class SparseVolume:
         """Row + 1 of every active cell of the padded grid, 0 for empty and padding cells; built once
         per set of sites, then read by the submanifold convolution on them and the strided one after."""
         if self._rows is None:
-            b, nz, ny, nx = self.shape
-            self._rows = torch.zeros(b * (nz + 2) * (ny + 2) * (nx + 2), dtype=torch.int64).index_put(
-                (_padded_index(self.coords, self.shape),), torch.arange(self.coords.shape[0], dtype=torch.int64) + 1)
+            b, nz, ny, nx = padded_shape(self.shape)
+            self._rows = torch.zeros(b * nz * ny * nx, dtype=torch.int64).index_put(
+                (padded_index(self.coords, self.shape),), torch.arange(self.coords.shape[0], dtype=torch.int64) + 1)
         return self._rows
 
     def dense(self) -> torch.Tensor:
@@ -76,10 +76,20 @@ def coords_of(linear: torch.Tensor, shape) -> torch.Tensor:
 
 # Neighbours are found in a copy of the grid padded by one cell on each side, where the 27
 # neighbours of any cell are fixed offsets of its index and never wrap to another row: one
-# add per neighbour, no bounds checks.
-def _padded_index(coords: torch.Tensor, shape) -> torch.Tensor:
-    _, nz, ny, nx = shape
-    return ((coords[:, 0] * (nz + 2) + coords[:, 1] + 1) * (ny + 2) + coords[:, 2] + 1) * (nx + 2) + coords[:, 3] + 1
+# add per neighbour, no bounds checks. Padding cells are never active.
+def padded_shape(shape) -> tuple[int, int, int, int]:
+    b, nz, ny, nx = shape
+    return (b, nz + 2, ny + 2, nx + 2)
+
+
+def padded_index(coords: torch.Tensor, shape) -> torch.Tensor:
+    """(V, 4) (b, z, y, x) -> (V,) index into the padded grid (ascending where the plain index is)."""
+    return linear_index(coords + torch.tensor([0, 1, 1, 1], dtype=torch.int64), padded_shape(shape))
+
+
+def coords_of_padded(padded: torch.Tensor, shape) -> torch.Tensor:
+    """Inverse of :func:`padded_index`."""
+    return coords_of(padded, padded_shape(shape)) - torch.tensor([0, 1, 1, 1], dtype=torch.int64)
 
 
 def _neighbour_offsets(shape) -> torch.Tensor:
@@ -97,10 +107,10 @@ def strided_shape(shape, stride: int) -> tuple[int, int, int, int]:
 
 def strided_sites(volume: SparseVolume, stride: int) -> SparseVolume:
     """The output sites (no features) of a 3 x 3 x 3, padding 1 convolution at ``stride``: the
-    outputs whose window holds an active input, a max-pool of the occupancy (one float per cell)."""
-    b, nz, ny, nx = volume.shape
-    occupancy = torch.zeros(b * nz * ny * nx).index_put((volume.linear(),), torch.ones_like(volume.feats[:, 0]))
-    reached = F.max_pool3d(occupancy.reshape(b, 1, nz, ny, nx), 3, stride=stride, padding=1)
+    outputs whose window holds an active input, a max-pool of the occupancy of the padded grid
+    (its look-up table, so nothing else is laid out over the grid)."""
+    occupancy = (volume.rows() > 0).to(torch.float32).reshape(volume.shape[0], 1, *padded_shape(volume.shape)[1:])
+    reached = F.max_pool3d(occupancy, 3, stride=stride)  # the padded grid's border is the padding
     out_shape = strided_shape(volume.shape, stride)
     sites = torch.nonzero(reached.reshape(-1) > 0)[:, 0]                             # ascending: the order holds
     return SparseVolume(coords_of(sites, out_shape), volume.feats[:0], out_shape)
@@ -119,7 +129,7 @@ def sparse_conv3d(volume: SparseVolume, kernel: torch.Tensor, out: SparseVolume,
     """
     c_in = volume.feats.shape[1]
     scale = torch.tensor([1, stride, stride, stride], dtype=torch.int64)
-    centre = _padded_index(out.coords * scale, volume.shape)                           # input cell o * stride
+    centre = padded_index(out.coords * scale, volume.shape)                           # input cell o * stride
     neighbours = (centre.unsqueeze(1) + _neighbour_offsets(volume.shape)).reshape(-1)  # (V_out * 27,)
     features = torch.cat([torch.zeros(1, c_in, dtype=volume.feats.dtype), volume.feats])
     table = torch.index_select(features, 0, torch.index_select(volume.rows(), 0, neighbours))  # (V_out * 27, C_in)
@@ -141,18 +151,16 @@ class SparseConvBlock(nn.Module):
 
     def forward(self, volume: SparseVolume) -> SparseVolume:
         out = volume if self.stride == 1 else strided_sites(volume, self.stride)
+        y = sparse_conv3d(volume, kernel_matrix(self.conv.weight), out, self.stride)
         if self.training:
-            y = sparse_conv3d(volume, kernel_matrix(self.conv.weight), out, self.stride)
             return out.with_feats(torch.relu(self.norm(y) if y.shape[0] > 1 else y))  # batch statistics need 2 sites
-        # inference: the norm folded into the kernel, one product and one add per site (no
-        # BatchNormalization node, whose size checks a frame without voxels would trip). The
-        # exported constants are named after their last ops, ``mul`` and ``sub``, which is how
-        # the profiler's ONNX counter knows them for a folded norm (2 x C_out trained values).
+        # inference: the norm as its per-channel scale and shift, not a BatchNormalization node
+        # (whose size checks a frame without voxels would trip). The kernel stays the weight's
+        # reshape, not kernel * scale: the exporter folds constants only up to 8,192 values, so a
+        # product would stay in the graph and hide the weight from the profiler's ONNX counter.
         n = self.norm
         scale = n.weight * torch.rsqrt(n.running_var + n.eps)
-        y = sparse_conv3d(volume, kernel_matrix(self.conv.weight) * scale, out, self.stride) \
-            + (n.bias - n.running_mean * scale)
-        return out.with_feats(torch.relu(y))
+        return out.with_feats(torch.relu(y * scale + (n.bias - n.running_mean * scale)))
 
 
 class SparseToBEV(nn.Module):
@@ -172,7 +180,8 @@ class SparseToBEV(nn.Module):
         bev = (volume.coords[:, 0] * ny + volume.coords[:, 2]) * nx + volume.coords[:, 3]
         columns = torch.zeros(b * ny * nx, nz, c, dtype=volume.feats.dtype).index_put(
             (bev, volume.coords[:, 1]), volume.feats)
-        kernel = self.conv.weight[:, :, :, 0, 0].permute(2, 1, 0).reshape(nz * c, -1)   # (Z*C, C_out)
+        c_out = self.conv.weight.shape[0]
+        kernel = self.conv.weight.reshape(c_out, c, nz).permute(2, 1, 0).reshape(nz * c, c_out)  # (Z*C, C_out)
         maps = (columns.reshape(b * ny * nx, nz * c) @ kernel).reshape(b, ny, nx, -1).permute(0, 3, 1, 2)
         return torch.relu(self.norm(maps))
 

@@ -26,7 +26,8 @@ as ``other_initializer_values``. The dynamo exporter's optimiser folds an eval-m
 BatchNorm into the Conv (or the Gemm of a linear layer on 2-D input, as the pillar feature
 nets' on the frame's points) before it and names the new bias ``<weight>_bias``; a BatchNorm
 folded into a linear layer in a forward exports as ``Gemm(x, mul_*, sub_*)`` (``W * scale``,
-``beta - mean * scale``), and one folded into a sparse convolution as ``MatMul(rows, mul_*)`` + ``sub_*``. Such a bias stands for the BatchNorm's scale and shift, 2 x C_out
+``beta - mean * scale``); one after a sparse convolution's product is ``MatMul * scale + shift``, the
+scale and shift counted as the norm's 2 x C_out trained values. Such a bias stands for the BatchNorm's scale and shift, 2 x C_out
 trained values, and is counted so.
 """
 
@@ -234,8 +235,8 @@ def count_nodes(model: onnx.ModelProto, shapes: Shapes) -> list[NodeCost]:
 
 
 def _folded_in_forward(weight: str | None, bias: str) -> bool:
-    """A linear layer (``PFNLayer``) or sparse convolution (``SparseConvBlock``) whose eval forward folds a
-    BatchNorm: torch.export names the folded constants after their ops, ``W * scale`` a ``mul`` and ``beta - mean * scale`` a ``sub``."""
+    """A linear layer whose eval forward folds a BatchNorm (``PFNLayer``): torch.export names the folded
+    constants after their ops, ``W * scale`` a ``mul`` and ``beta - mean * scale`` a ``sub``."""
     return weight is not None and weight.startswith("mul") and bias.startswith("sub")
 
 
@@ -252,7 +253,7 @@ def trainable_weights(model: onnx.ModelProto) -> tuple[int, int, str]:
 
     weights: set[str] = set()
     folded = 0
-    matmul_out = {}  # MatMul output -> its constant operand
+    matmul_out = set()
     for n in g.node:
         slots = WEIGHT_INPUTS.get(n.op_type, ())
         slots = range(len(n.input)) if slots is None else slots
@@ -264,14 +265,18 @@ def trainable_weights(model: onnx.ModelProto) -> tuple[int, int, str]:
                 if n.op_type == "Gemm" and k == 2 and _folded_in_forward(source(n.input[1]), s):
                     folded += _numel(consts[s])
                 if n.op_type == "MatMul":
-                    matmul_out[n.output[0]] = s
-    for n in g.node:  # MatMul + Add: the bias of a linear layer on a 3-D input (or of a folded sparse conv)
-        if n.op_type == "Add" and len(n.input) == 2 and (n.input[0] in matmul_out or n.input[1] in matmul_out):
-            product, other = (n.input[0], n.input[1]) if n.input[0] in matmul_out else (n.input[1], n.input[0])
+                    matmul_out.add(n.output[0])
+    for n in g.node:  # MatMul * scale: a norm's scale on a product (the sparse convolutions' folded norm)
+        if n.op_type == "Mul" and len(n.input) == 2 and (n.input[0] in matmul_out or n.input[1] in matmul_out):
+            other = n.input[1] if n.input[0] in matmul_out else n.input[0]
             if (s := source(other)) is not None:
                 weights.add(s)
-                if _folded_in_forward(matmul_out[product], s):
-                    folded += _numel(consts[s])
+                matmul_out.add(n.output[0])  # its shift is the Add after it
+    for n in g.node:  # MatMul + Add: the bias of a linear layer on a 3-D input, or that norm's shift
+        if n.op_type == "Add" and len(n.input) == 2 and (n.input[0] in matmul_out or n.input[1] in matmul_out):
+            other = n.input[1] if n.input[0] in matmul_out else n.input[0]
+            if (s := source(other)) is not None:
+                weights.add(s)
     trained = sum(_numel(consts[w]) for w in weights)
     other = sum(_numel(v) for k, v in consts.items() if k not in weights)
     note = (f"{folded} of these stand for BatchNorm scales folded into the Conv or linear layer before them"

@@ -66,3 +66,34 @@ def test_bench_ablation_shares_are_fractions_of_the_points():
     assert v["points"] > 0
     assert 0 <= v["on_object"] <= 1 and 0 <= v["on_clutter"] <= 1 and v["on_object"] + v["on_clutter"] <= 1
     assert (v["sedans_hit"] is None) == (v["sedans"] == 0)
+
+
+def test_bench_speed_model_is_checked_before_anything_is_exported():
+    from tests.faults.cli_helpers import assert_one_error_line, run_cli
+
+    assert_one_error_line(run_cli("bench", "speed", "--only", "detectors", "--model", "yolo"),
+                          "unknown model 'yolo'; expected one of pointpillars")
+    assert_one_error_line(run_cli("bench", "speed", "--only", "tensor", "--model", "rtnh"),
+                          "--model applies to --only detectors, not --only tensor")
+
+
+@pytest.mark.slow
+def test_bench_detectors_times_each_occupancy_of_the_models_asked_for():
+    from edgeradar.bench.speed import POINTS_PER_PILLAR, bench_detectors, occupied_frame
+    from edgeradar.geometry import PAPER_ROI
+    from edgeradar.models import GridConfig
+    from edgeradar.models.features import POINT_FEATURES
+
+    grid = GridConfig()
+    frame = occupied_frame(grid, PAPER_ROI, 600, POINT_FEATURES)
+    (x0, _), (y0, _) = grid.ranges(PAPER_ROI)
+    cells = np.floor((frame[:, :2] - [x0, y0]) / grid.pillar_size_m).astype(int)
+    assert len(frame) == 600 * POINTS_PER_PILLAR and len(np.unique(cells, axis=0)) == 600
+    res = runner.invoke(app, ["bench", "speed", "--only", "detectors", "--model", "rtnh", "--repeat", "1", "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output, parse_constant=lambda c: pytest.fail(f"not strict JSON: {c}"))
+    assert list(out["methods"]) == ["rtnh"] and out["pillars"] == [600, 1500, 3000, 6000]
+    row = out["methods"]["rtnh"]
+    assert out["memory_pass_ms"] > 0 and row["torch_ms"] > 0
+    assert all(row[f"onnx_ms_at_{n}_pillars"] > 0 for n in out["pillars"])
+    assert row["onnx_ms_at_600_vs_6000_pillars"] == pytest.approx(row["onnx_ms_at_600_pillars"] / row["onnx_ms"])

@@ -138,3 +138,24 @@ def test_a_checkpoint_of_the_dense_revision_is_refused_with_what_to_do(entry):
         model_from_checkpoint(ckpt, "old.pt")
     ckpt["model"]["revision"] = 2
     assert model_from_checkpoint(ckpt, "new.pt").revision == 2
+
+
+def test_rtnh_voxels_are_the_occupied_cells_with_the_mean_of_their_points():
+    model = _rtnh()
+    pts = _frame(600, 3)
+    pts[:5, 0] = -3.0  # off the grid: no voxel, no weight
+    mask = torch.ones(len(pts), dtype=torch.bool)
+    mask[5:20] = False
+    with torch.no_grad():
+        volume, _ = model.encode(pts, mask)
+        xyz = pts[:, :3].numpy()
+        idx = np.floor((xyz - model.origin.numpy()) / model.size).astype(int)
+        inside = mask.numpy() & np.all((idx >= 0) & (idx < [model.nx, model.ny, model.nz]), axis=1)
+        cells, inverse = np.unique(idx[inside][:, ::-1], axis=0, return_inverse=True)  # (z, y, x), ascending
+        per_point = torch.cat([model.encoder(pts), pts[:, :3] - ((torch.as_tensor(idx) + 0.5) * model.size
+                                                                  + model.origin)], dim=1)[inside].numpy()
+        means = np.stack([per_point[inverse.ravel() == k].mean(axis=0) for k in range(len(cells))])
+        expected = model.voxel_fc(torch.as_tensor(means, dtype=torch.float32))
+    assert len(cells) > 400 and volume.shape == (1, model.nz, model.ny, model.nx)
+    assert np.array_equal(volume.coords.numpy(), np.column_stack([np.zeros(len(cells), int), cells]))
+    torch.testing.assert_close(volume.feats, expected, rtol=1e-4, atol=1e-4)

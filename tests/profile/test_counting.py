@@ -20,11 +20,11 @@ MODELS = [("pointpillars", POINT_FEATURES), ("radarpillars", POINT_FEATURES), ("
           ("mfnet", POINT_FEATURES), ("rtnh", TENSOR_FEATURES)]
 
 
-def _model(name, features):
+def _model(name, features, config=SMALL):
     """A small untrained model with trained-like BatchNorm statistics and no all-zero parameter (as after training;
     the exporter folds BatchNorm into real biases and drops all-zero ones)."""
     torch.manual_seed(0)
-    model = build_model(name, SMALL[name], features, None, GridConfig(max_pillars=200), PAPER_ROI).eval()
+    model = build_model(name, config.get(name), features, None, GridConfig(max_pillars=200), PAPER_ROI).eval()
     for m in model.modules():
         if isinstance(m, torch.nn.modules.batchnorm._BatchNorm):
             with torch.no_grad():
@@ -52,9 +52,10 @@ def test_fvcore_macs_are_half_of_flop_counter_mode_and_nothing_is_uncounted(name
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, features", MODELS)
-def test_torch_and_onnx_counts_agree(tmp_path, name, features):
-    model, inputs = _model(name, features)
+@pytest.mark.parametrize("name, features, config", [(n, f, SMALL) for n, f in MODELS] + [
+    ("rtnh", TENSOR_FEATURES, {})])  # default widths: kernels past the 8,192 values the exporter folds
+def test_torch_and_onnx_counts_agree(tmp_path, name, features, config):
+    model, inputs = _model(name, features, config)
     torch_cost = count_module(model, inputs, "detector", "test frame")
     path = export_module(model, inputs, tmp_path / "m.onnx", input_names=["points", "mask"],
                          output_names=["cls_logits", "box_deltas", "dir_logits", "dropped"],
