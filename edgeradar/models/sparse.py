@@ -7,7 +7,8 @@ of spconv (SECOND, Yan et al. 2018; submanifold convolutions, Graham et al. 2018
 
 1. output sites: a *submanifold* convolution (stride 1) keeps the input's sites; a *strided*
    one makes active every output whose 3 x 3 x 3 window holds an active input;
-2. a look-up table over the input grid, one integer per cell, gives each site's row;
+2. a look-up table over the input grid padded by one cell, one integer per cell, gives each
+   site's row;
 3. each output site gathers its 27 neighbours' rows (a zero row where a neighbour is empty)
    into ``(V_out, 27 C_in)`` and multiplies by the kernel laid out as ``(27 C_in, C_out)``.
 
