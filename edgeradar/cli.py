@@ -331,7 +331,8 @@ def bench_speed_cmd(
                                                "(repeatable; default every registered model)."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON (default: a table)."),
 ) -> None:
-    """Time the preprocessing: numpy reference, torch module and ONNX graph side by side, as ratios."""
+    """Time the preprocessing (numpy reference, torch module and ONNX graph side by side, as ratios) or the
+    detector graphs (ONNX against torch eager, and against occupied pillars)."""
     from .export import PREFERRED_EXPORTER
 
     if exporter == "auto":
@@ -340,11 +341,6 @@ def bench_speed_cmd(
 
     if models and only != "detectors":
         raise ConfigError(f"bench speed: --model applies to --only detectors, not --only {only}")
-    if models:
-        from .models import MODELS
-
-        for name in models:
-            MODELS.get(name)  # an unknown name is refused before anything is exported
 
     if only == "tensor":
         from .bench.speed import bench_tensor

@@ -202,7 +202,9 @@ def bench_detectors(repeat: int = 5, seed: int = 0, models=None, occupancy=OCCUP
     from ..models.features import POINT_FEATURES
 
     grid = GridConfig()
-    names = list(models or MODELS.names())
+    names = list(dict.fromkeys(models or MODELS.names()))
+    for name in names:
+        MODELS.get(name)  # an unknown name is refused before anything is exported
     counts = [max(1, int(round(share * grid.max_pillars))) for share in occupancy]
     frames = {n: occupied_frame(grid, PAPER_ROI, n, POINT_FEATURES, seed) for n in counts}
     full = frames[max(counts)]

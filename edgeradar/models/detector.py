@@ -34,6 +34,9 @@ class Detector(nn.Module):
     # checkpoints and experiment caches record it (a checkpoint of another revision is refused)
     revision = 1
     revision_note = "the first"
+    # why max_pillars x max_points_per_pillar does not bound the graph's cost, or None where it does
+    # (the profiler's capacity count says so)
+    capacity_bound: str | None = None
 
     def __init__(self, config, features: tuple[str, ...], stats: dict | None, grid: GridConfig, roi=PAPER_ROI):
         super().__init__()
@@ -78,6 +81,7 @@ class Detector(nn.Module):
         return self.head_maps(self.batch_canvases([c for c, _ in encoded]))
 
     def describe(self) -> dict:
-        return {"name": self.name, "revision": self.revision, "config": self.config.to_dict(), "features": list(self.features),
+        return {"name": self.name, "revision": self.revision, "config": self.config.to_dict(),
+                "features": list(self.features),
                 "grid": self.grid.to_dict(), "bev_shape": list(self.bev_shape),
                 "anchors": self.anchor_spec.to_dict()}

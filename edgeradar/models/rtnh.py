@@ -42,6 +42,8 @@ class RTNH(Detector):
     config_type = RTNHConfig
     revision = 2
     revision_note = "sparse 3-D convolutions; revision 1 ran dense Conv3d over the voxel grid"
+    capacity_bound = ("its voxels are not capped by max_pillars, and the capacity frame fills one voxel layer, "
+                      "fewer voxels than a real frame's")
 
     def __init__(self, config, features, stats, grid, roi):
         super().__init__(config, features, stats, grid, roi)

@@ -153,38 +153,56 @@ class SparseConvBlock(nn.Module):
     def forward(self, volume: SparseVolume) -> SparseVolume:
         out = volume if self.stride == 1 else strided_sites(volume, self.stride)
         y = sparse_conv3d(volume, kernel_matrix(self.conv.weight), out, self.stride)
-        if self.training:
-            return out.with_feats(torch.relu(self.norm(y) if y.shape[0] > 1 else y))  # batch statistics need 2 sites
-        # inference: the norm as its per-channel scale and shift, not a BatchNormalization node
-        # (whose size checks a frame without voxels would trip). The kernel stays the weight's
-        # reshape, not kernel * scale: the exporter folds constants only up to 8,192 values, so a
-        # product would stay in the graph and hide the weight from the profiler's ONNX counter.
-        n = self.norm
-        scale = n.weight * torch.rsqrt(n.running_var + n.eps)
-        return out.with_feats(torch.relu(y * scale + (n.bias - n.running_mean * scale)))
+        return out.with_feats(torch.relu(norm_sites(self.norm, y)))
+
+
+def norm_sites(norm: nn.BatchNorm1d, y: torch.Tensor) -> torch.Tensor:
+    """BatchNorm over the (V, C) active sites: batch statistics in training (the running ones for
+    a batch of one site, which has none), the per-channel scale and shift at inference.
+
+    At inference this is not a BatchNormalization node, whose size checks a frame without
+    voxels would trip. Nor is the scale folded into the kernel: the exporter folds constants
+    only up to 8,192 values, so kernel * scale would stay in the graph as a product and hide
+    the weight from the profiler's ONNX counter, which knows ``(x @ W) * scale + shift``.
+    """
+    if norm.training and y.shape[0] > 1:
+        return norm(y)
+    scale = norm.weight * torch.rsqrt(norm.running_var + norm.eps)
+    return y * scale + (norm.bias - norm.running_mean * scale)
 
 
 class SparseToBEV(nn.Module):
-    """Collapse Z: a ``Conv3d`` whose kernel spans the volume's height (RTNH's), then BN and ReLU
-    on the (dense) BEV map. The active sites are laid out as (B*Y*X, Z*C), zeros elsewhere,
-    so the convolution is one matrix product over BEV cells, not over voxels."""
+    """Collapse Z as RTNH does: a ``Conv3d`` whose kernel spans the volume's height, on the
+    active BEV columns (those with an active site), then BatchNorm over those columns and ReLU;
+    the dense (B, C, Y, X) map has zeros at the other cells (spconv's ``.dense()``).
+
+    Each active column lays its sites out as (Z*C) values, zeros at its empty heights, so the
+    collapse is one matrix product over the frame's columns, not over the grid.
+    """
 
     def __init__(self, channels: int, nz: int):
         super().__init__()
         self.nz = nz
         self.conv = nn.Conv3d(channels, channels, (nz, 1, 1), bias=False)
-        self.norm = nn.BatchNorm2d(channels)
+        self.norm = nn.BatchNorm1d(channels)
 
     def forward(self, volume: SparseVolume) -> torch.Tensor:
         b, nz, ny, nx = volume.shape
+        if nz != self.nz:
+            raise ValueError(f"SparseToBEV spans {self.nz} heights; the volume has {nz}")
         c = volume.feats.shape[1]
-        bev = (volume.coords[:, 0] * ny + volume.coords[:, 2]) * nx + volume.coords[:, 3]
-        columns = torch.zeros(b * ny * nx, nz, c, dtype=volume.feats.dtype).index_put(
-            (bev, volume.coords[:, 1]), volume.feats)
         c_out = self.conv.weight.shape[0]
-        kernel = self.conv.weight.reshape(c_out, c, nz).permute(2, 1, 0).reshape(nz * c, c_out)  # (Z*C, C_out)
-        maps = (columns.reshape(b * ny * nx, nz * c) @ kernel).reshape(b, ny, nx, -1).permute(0, 3, 1, 2)
-        return torch.relu(self.norm(maps))
+        cells = b * ny * nx
+        column = (volume.coords[:, 0] * ny + volume.coords[:, 2]) * nx + volume.coords[:, 3]   # (V,)
+        active = torch.nonzero(torch.zeros(cells, dtype=torch.bool).index_put(
+            (column,), torch.ones_like(column, dtype=torch.bool)))[:, 0]                       # (A,) ascending
+        row = torch.zeros(cells, dtype=torch.int64).index_put((active,), torch.arange(active.shape[0]))
+        stacked = torch.zeros(active.shape[0], nz, c, dtype=volume.feats.dtype).index_put(
+            (row[column], volume.coords[:, 1]), volume.feats)                                  # (A, Z, C)
+        kernel = self.conv.weight.reshape(c_out, c, nz).permute(2, 1, 0).reshape(nz * c, c_out)
+        y = torch.relu(norm_sites(self.norm, stacked.reshape(-1, nz * c) @ kernel))            # (A, C_out)
+        maps = torch.zeros(cells, c_out, dtype=y.dtype).index_put((active,), y)
+        return maps.reshape(b, ny, nx, c_out).permute(0, 3, 1, 2)
 
 
 def dense_reference(volume: SparseVolume, blocks, to_bev: SparseToBEV) -> tuple[torch.Tensor, torch.Tensor]:
@@ -203,5 +221,9 @@ def dense_reference(volume: SparseVolume, blocks, to_bev: SparseToBEV) -> tuple[
         scale = n.weight / torch.sqrt(n.running_var + n.eps)
         y = (y - n.running_mean.view(1, -1, 1, 1, 1)) * scale.view(1, -1, 1, 1, 1) + n.bias.view(1, -1, 1, 1, 1)
         x = torch.relu(y) * mask
+    n = to_bev.norm
+    scale = n.weight / torch.sqrt(n.running_var + n.eps)
     bev = F.conv3d(x, to_bev.conv.weight).squeeze(2)
-    return torch.relu(to_bev.norm(bev)), mask
+    bev = (bev - n.running_mean.view(1, -1, 1, 1)) * scale.view(1, -1, 1, 1) + n.bias.view(1, -1, 1, 1)
+    columns = mask.amax(dim=2)  # (B, 1, Y, X): a column with an active site
+    return torch.relu(bev) * columns, mask

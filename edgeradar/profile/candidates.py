@@ -129,8 +129,12 @@ def _frame_label(points, mask, grid, roi, what: str) -> str:
             f"(capacity {grid.max_pillars})")
 
 
-def _capacity_label(grid: GridConfig) -> str:
-    return f"capacity: {grid.max_pillars} pillars x {grid.max_points_per_pillar} points"
+def _capacity_label(grid: GridConfig, model: str) -> str:
+    from edgeradar.models import MODELS
+
+    label = f"capacity: {grid.max_pillars} pillars x {grid.max_points_per_pillar} points"
+    bound = MODELS.get(model).capacity_bound
+    return label if bound is None else f"{label} (not a bound for {model}: {bound})"
 
 
 def count_bundle(bundle: Path) -> Counted:
@@ -171,7 +175,7 @@ def count_bundle(bundle: Path) -> Counted:
         pre_cap = count_onnx(pre_graph, run_with_shapes(pre_graph, pre_cap_feeds)[0], "preprocess", pre_cap_label)
     capacity = {"preprocess": pre_cap,
                 "detector": count_onnx(det_graph, run_with_shapes(det_graph, cap_feeds)[0], "detector",
-                                       _capacity_label(grid))}
+                                       _capacity_label(grid, man["model"]["name"]))}
     heads: list = []
     stages = {"preprocess": lambda: pipe.pre.run(None, pre_feeds),
               "detector": lambda: heads.__setitem__(slice(None), pipe.model.run(None, det_feeds)),
@@ -225,7 +229,7 @@ def count_checkpoint(path: Path) -> Counted:
         pre_cap = count_module(pre, pre_cap_in, "preprocess", pre_cap_label)
     capacity = {"preprocess": pre_cap,
                 "detector": count_module(pred.model, (torch.as_tensor(cap), torch.ones(len(cap), dtype=torch.bool)),
-                                         "detector", _capacity_label(grid))}
+                                         "detector", _capacity_label(grid, ck["model"]["name"]))}
 
     def run(module, inputs):
         with torch.inference_mode():

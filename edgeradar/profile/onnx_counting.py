@@ -26,9 +26,11 @@ as ``other_initializer_values``. The dynamo exporter's optimiser folds an eval-m
 BatchNorm into the Conv (or the Gemm of a linear layer on 2-D input, as the pillar feature
 nets' on the frame's points) before it and names the new bias ``<weight>_bias``; a BatchNorm
 folded into a linear layer in a forward exports as ``Gemm(x, mul_*, sub_*)`` (``W * scale``,
-``beta - mean * scale``); one after a sparse convolution's product is ``MatMul * scale + shift``, the
-scale and shift counted as the norm's 2 x C_out trained values. Such a bias stands for the BatchNorm's scale and shift, 2 x C_out
-trained values, and is counted so.
+``beta - mean * scale``). Such a bias stands for the BatchNorm's scale and shift, 2 x C_out
+trained values, and is counted so. A norm after a product by a constant (the sparse convolutions'
+and RTNH-style's height collapse) exports as ``MatMul * scale + shift``: a scale of one value per
+channel of the product and the shift after it are counted as the norm's 2 x C_out trained values; a
+scalar there (an attention scale) is not.
 """
 
 from __future__ import annotations
@@ -240,6 +242,14 @@ def _folded_in_forward(weight: str | None, bias: str) -> bool:
     return weight is not None and weight.startswith("mul") and bias.startswith("sub")
 
 
+def _per_channel(shape, weight_shape: tuple) -> bool:
+    """A constant of one value per channel of the product: (N,) or (1, ..., N) with N one of the weight's
+    dims (N = C_out: the last dim of the (K, N) matrix, or the first of a Conv kernel reshaped into one),
+    not a scalar (an attention scale)."""
+    n = _numel(shape)
+    return n > 1 and shape[-1] == n and n in weight_shape
+
+
 def trainable_weights(model: onnx.ModelProto) -> tuple[int, int, str]:
     """(trainable weight values, other initializer values, note): the rule in the module docstring."""
     g = model.graph
@@ -254,6 +264,8 @@ def trainable_weights(model: onnx.ModelProto) -> tuple[int, int, str]:
     weights: set[str] = set()
     folded = 0
     matmul_out = set()
+    width = {}   # output of a MatMul by a constant -> that constant's shape
+    scaled = {}  # output of such a product times a per-channel constant -> the same shape
     for n in g.node:
         slots = WEIGHT_INPUTS.get(n.op_type, ())
         slots = range(len(n.input)) if slots is None else slots
@@ -266,17 +278,24 @@ def trainable_weights(model: onnx.ModelProto) -> tuple[int, int, str]:
                     folded += _numel(consts[s])
                 if n.op_type == "MatMul":
                     matmul_out.add(n.output[0])
-    for n in g.node:  # MatMul * scale: a norm's scale on a product (the sparse convolutions' folded norm)
-        if n.op_type == "Mul" and len(n.input) == 2 and (n.input[0] in matmul_out or n.input[1] in matmul_out):
-            other = n.input[1] if n.input[0] in matmul_out else n.input[0]
-            if (s := source(other)) is not None:
+                    if k == 1:
+                        width[n.output[0]] = tuple(consts[s])
+    for n in g.node:  # (x @ W) * scale + shift: a norm on a product (the sparse convolutions' and BEV collapse's)
+        if n.op_type == "Mul" and len(n.input) == 2 and (n.input[0] in width or n.input[1] in width):
+            product, other = (n.input[0], n.input[1]) if n.input[0] in width else (n.input[1], n.input[0])
+            if (s := source(other)) is not None and _per_channel(consts[s], width[product]):
                 weights.add(s)
-                matmul_out.add(n.output[0])  # its shift is the Add after it
-    for n in g.node:  # MatMul + Add: the bias of a linear layer on a 3-D input, or that norm's shift
-        if n.op_type == "Add" and len(n.input) == 2 and (n.input[0] in matmul_out or n.input[1] in matmul_out):
-            other = n.input[1] if n.input[0] in matmul_out else n.input[0]
-            if (s := source(other)) is not None:
-                weights.add(s)
+                scaled[n.output[0]] = width[product]
+    for n in g.node:  # MatMul + Add: the bias of a linear layer on a 3-D input; Mul + Add: that norm's shift
+        if n.op_type == "Add" and len(n.input) == 2:
+            a, b = n.input
+            if a in matmul_out or b in matmul_out:
+                if (s := source(b if a in matmul_out else a)) is not None:
+                    weights.add(s)
+            elif a in scaled or b in scaled:
+                product, other = (a, b) if a in scaled else (b, a)
+                if (s := source(other)) is not None and _per_channel(consts[s], scaled[product]):
+                    weights.add(s)
     trained = sum(_numel(consts[w]) for w in weights)
     other = sum(_numel(v) for k, v in consts.items() if k not in weights)
     note = (f"{folded} of these stand for BatchNorm scales folded into the Conv or linear layer before them"

@@ -29,7 +29,7 @@ from edgeradar_runtime.bundle_format import check_postprocess
 
 from .. import __version__
 from .._io import atomic_path
-from ..errors import CheckpointError
+from ..errors import CheckpointError, EdgeRadarError
 from ..geometry import Roi
 from ..models import GridConfig, build_model
 from ..models.registry import MODELS
@@ -130,7 +130,10 @@ def _check_entry_types(ckpt: dict, path: Path) -> None:
 
 def check_model_revision(model_entry: dict, where: str) -> None:
     """Refuse weights of another revision of the architecture (they would load, or half load, and mean nothing)."""
-    cls = MODELS.get(model_entry["name"])
+    try:
+        cls = MODELS.get(model_entry.get("name"))
+    except EdgeRadarError as exc:
+        raise CheckpointError(f"{where}: {exc}") from None
     saved = model_entry.get("revision", 1)  # checkpoints from before revisions were recorded hold the first
     if saved != cls.revision:
         raise CheckpointError(f"{where}: model {model_entry['name']!r} is revision {saved}; this edgeradar builds "

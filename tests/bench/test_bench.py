@@ -96,4 +96,5 @@ def test_bench_detectors_times_each_occupancy_of_the_models_asked_for():
     row = out["methods"]["rtnh"]
     assert out["memory_pass_ms"] > 0 and row["torch_ms"] > 0
     assert all(row[f"onnx_ms_at_{n}_pillars"] > 0 for n in out["pillars"])
-    assert row["onnx_ms_at_600_vs_6000_pillars"] == pytest.approx(row["onnx_ms_at_600_pillars"] / row["onnx_ms"])
+    assert row["onnx_ms"] == row["onnx_ms_at_6000_pillars"]  # the full-capacity figure is the one reported
+    assert set(out["timings"]) == {"memory_pass", "rtnh/torch", *(f"rtnh/onnx/{n}" for n in out["pillars"])}

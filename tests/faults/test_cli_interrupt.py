@@ -33,7 +33,9 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_the_previous_output(tmp_path)
     out.mkdir()
     (out / "previous.txt").write_text("the previous output")
     proc = subprocess.Popen([sys.executable, "-m", "edgeradar.cli", "simulate", "points", "--out", str(out),
-                             "--sequences", "50", "--frames", "100", "--force"],
+                             "--sequences", "500", "--frames", "100", "--force"],  # minutes of work: the
+                            # signal must land mid-run even when a loaded machine polls slowly (50 sequences
+                            # once finished between the poll and the signal and exited 0)
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # interrupt once it is writing (its temporary folder holds a frame), not while it imports
     _interrupt_when(proc, lambda: any(p.is_dir() and any(p.rglob("*.bin")) for p in tmp_path.glob(".ds.tmp-*")))

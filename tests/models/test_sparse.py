@@ -39,7 +39,8 @@ def test_sparse_conv_equals_dense_conv3d_at_its_sites_and_keeps_the_rest_empty(s
     got = out.with_feats(sparse_conv3d(volume, kernel_matrix(weight), out, stride)).dense()
     dense = F.conv3d(volume.dense(), weight, stride=stride, padding=1)
     sites = _mask(out)
-    assert got.shape == dense.shape and sites.sum() == len(out.coords) > len(volume.coords) * (stride == 1) - 1
+    assert got.shape == dense.shape and sites.sum() == len(out.coords)
+    assert len(out.coords) == len(volume.coords) if stride == 1 else len(out.coords) < len(volume.coords) * 8
     torch.testing.assert_close(got.permute(0, 2, 3, 4, 1)[sites], dense.permute(0, 2, 3, 4, 1)[sites],
                                rtol=1e-5, atol=1e-5)
     assert torch.count_nonzero(got.permute(0, 2, 3, 4, 1)[~sites]) == 0
@@ -159,3 +160,17 @@ def test_rtnh_voxels_are_the_occupied_cells_with_the_mean_of_their_points():
     assert len(cells) > 400 and volume.shape == (1, model.nz, model.ny, model.nx)
     assert np.array_equal(volume.coords.numpy(), np.column_stack([np.zeros(len(cells), int), cells]))
     torch.testing.assert_close(volume.feats, expected, rtol=1e-4, atol=1e-4)
+
+
+def test_a_checkpoint_naming_no_known_model_is_a_checkpoint_error():
+    with pytest.raises(CheckpointError, match="x.pt: unknown model 'yolo'"):
+        model_from_checkpoint({"model": {"name": "yolo"}, "state_dict": {}}, "x.pt")
+
+
+def test_the_profilers_capacity_label_says_when_the_capacity_is_no_bound():
+    from edgeradar.profile.candidates import _capacity_label
+
+    grid = GridConfig(max_pillars=1500)
+    assert _capacity_label(grid, "pointpillars") == "capacity: 1500 pillars x 32 points"
+    assert _capacity_label(grid, "rtnh").startswith("capacity: 1500 pillars x 32 points (not a bound for rtnh: its "
+                                                    "voxels are not capped by max_pillars")

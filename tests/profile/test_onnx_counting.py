@@ -93,3 +93,17 @@ def test_an_unknown_op_is_listed_as_uncounted(tmp_path):
     path = _save(tmp_path, [node], [helper.make_tensor_value_info("x", TensorProto.FLOAT, [3, 4])],
                  [helper.make_tensor_value_info("y", TensorProto.FLOAT, None)], {})
     assert count_onnx_file(path).uncounted() == {"Hardmax": 1}
+
+
+@pytest.mark.parametrize("scale_shape, counted", [((6,), 24 + 6 + 6), ((), 24), ((1,), 24)])
+def test_a_norm_on_a_product_is_counted_an_attention_scale_is_not(tmp_path, scale_shape, counted):
+    # (x @ W) * s + t: a per-channel s and t are a norm's scale and shift (trained); a scalar s is an attention
+    # scale, and the t after it then is no norm's shift either
+    nodes = [helper.make_node("MatMul", ["x", "w"], ["p"]), helper.make_node("Mul", ["p", "s"], ["q"]),
+             helper.make_node("Add", ["q", "t"], ["y"])]
+    path = _save(tmp_path, nodes, [helper.make_tensor_value_info("x", TensorProto.FLOAT, [3, 4])],
+                 [helper.make_tensor_value_info("y", TensorProto.FLOAT, None)],
+                 {"w": _f(4, 6), "s": np.full(scale_shape, 0.5, np.float32), "t": _f(6) + 1})
+    c = count_onnx_file(path)
+    assert c.params == counted and c.macs == 3 * 6 * 4
+    assert c.params + c.other_initializer_values == 24 + int(np.prod(scale_shape)) + 6
