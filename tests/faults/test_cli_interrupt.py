@@ -15,6 +15,13 @@ import time
 import pytest
 
 
+def _default_sigint() -> None:
+    """The child's Ctrl-C as a terminal's: a shell without job control starts background commands
+    with SIGINT ignored, which their children (this test's pytest, then the CLI) inherit, and a
+    Python started with SIGINT ignored never raises KeyboardInterrupt (seen: CI run with `&`)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _interrupt_when(proc: subprocess.Popen, ready, timeout_s: float = 300.0) -> None:
     deadline = time.monotonic() + timeout_s
     while not ready():
@@ -33,10 +40,8 @@ def test_ctrl_c_exits_130_with_one_line_and_leaves_the_previous_output(tmp_path)
     out.mkdir()
     (out / "previous.txt").write_text("the previous output")
     proc = subprocess.Popen([sys.executable, "-m", "edgeradar.cli", "simulate", "points", "--out", str(out),
-                             "--sequences", "500", "--frames", "100", "--force"],  # minutes of work: the
-                            # signal must land mid-run even when a loaded machine polls slowly (50 sequences
-                            # once finished between the poll and the signal and exited 0)
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--sequences", "50", "--frames", "100", "--force"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
     # interrupt once it is writing (its temporary folder holds a frame), not while it imports
     _interrupt_when(proc, lambda: any(p.is_dir() and any(p.rglob("*.bin")) for p in tmp_path.glob(".ds.tmp-*")))
     _, err = proc.communicate(timeout=120)
