@@ -31,6 +31,9 @@ ELEMENTWISE_ATEN = frozenset(
     "maximum floor_divide remainder max_pool1d max_pool2d max_pool3d "
     "scatter_add index_add erf".split())
 REDUCTION_ATEN = frozenset("sum mean max min amax amin any all".split())
+# windowed maxima: one compare per output element and window position (the kernel's volume)
+WINDOWED_ATEN = frozenset("max_pool1d max_pool2d max_pool3d".split())
+WINDOWED_ONNX = frozenset(("MaxPool",))
 MOVEMENT_ATEN = frozenset(
     "slice select unbind stack cat reshape view transpose permute unsqueeze squeeze flatten expand expand_as "
     "contiguous to type_as size Int ScalarImplicit IntImplicit FloatImplicit zeros ones full zeros_like ones_like "

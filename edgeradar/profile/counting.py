@@ -21,7 +21,7 @@ import warnings
 
 import torch
 
-from .cost import ELEMENTWISE_ATEN, MAC_ATEN, MOVEMENT_ATEN, REDUCTION_ATEN, GraphCost, NodeCost, classify
+from .cost import ELEMENTWISE_ATEN, MAC_ATEN, MOVEMENT_ATEN, REDUCTION_ATEN, WINDOWED_ATEN, GraphCost, NodeCost, classify
 
 _ITEMSIZE = {"Float": 4, "Double": 8, "Half": 2, "BFloat16": 2, "Long": 8, "Int": 4, "Short": 2, "Char": 1,
              "Byte": 1, "Bool": 1}
@@ -61,6 +61,14 @@ def _value_bytes(values) -> int:
     return total
 
 
+def _int_list(v) -> list[int]:
+    """A traced int-list argument: a constant, or a ``prim::ListConstruct`` of constants."""
+    value = v.toIValue()
+    if value is None and v.node().kind() == "prim::ListConstruct":
+        value = [i.toIValue() for i in v.node().inputs()]
+    return [int(d) for d in value]
+
+
 def _shape(v):
     return v.type().sizes() if isinstance(v.type(), torch._C.TensorType) and v.isCompleteTensor() else None
 
@@ -72,6 +80,8 @@ def _handle(op: str, kind: str, record: list, mac_handle=None):
         if kind == "elementwise":
             shapes = [_shape(v) for v in (inputs[:1] if op in REDUCTION_ATEN else outputs[:1])]
             elements = _numel(shapes[0]) if shapes and shapes[0] is not None else 0
+            if op in WINDOWED_ATEN:  # kernel_size, the op's second argument
+                elements *= _numel(_int_list(inputs[1]))
         else:
             elements = 0
         record.append(NodeCost(op.lstrip("_"), kind, macs, elements, _value_bytes(inputs) + _value_bytes(outputs)))

@@ -44,7 +44,7 @@ import numpy as np
 import onnx
 
 from ..errors import FormatError
-from .cost import ELEMENTWISE_ONNX, MAC_ONNX, MOVEMENT_ONNX, REDUCTION_ONNX, GraphCost, NodeCost, classify
+from .cost import ELEMENTWISE_ONNX, MAC_ONNX, MOVEMENT_ONNX, REDUCTION_ONNX, WINDOWED_ONNX, GraphCost, NodeCost, classify
 
 WEIGHT_INPUTS = {"Conv": (1, 2), "ConvTranspose": (1, 2), "Gemm": (0, 1, 2), "MatMul": (0, 1), "Einsum": None,
                  "BatchNormalization": (1, 2), "LayerNormalization": (1, 2), "GroupNormalization": (1, 2),
@@ -232,6 +232,8 @@ def count_nodes(model: onnx.ModelProto, shapes: Shapes) -> list[NodeCost]:
         if kind == "elementwise":
             side = ins if node.op_type in REDUCTION_ONNX else outs
             elements = _numel(side[0][0]) if side and side[0][0] is not None else 0
+            if node.op_type in WINDOWED_ONNX:
+                elements *= _numel(next(a.ints for a in node.attribute if a.name == "kernel_shape"))
         nodes.append(NodeCost(node.op_type, kind, int(macs), elements, _bytes(ins) + _bytes(outs)))
     return nodes
 

@@ -107,3 +107,20 @@ def test_a_norm_on_a_product_is_counted_an_attention_scale_is_not(tmp_path, scal
     c = count_onnx_file(path)
     assert c.params == counted and c.macs == 3 * 6 * 4
     assert c.params + c.other_initializer_values == 24 + int(np.prod(scale_shape)) + 6
+
+
+def test_a_max_pool_counts_one_compare_per_window_position_in_both_counters(tmp_path):
+    import torch
+
+    from edgeradar.export.onnx_export import export_module
+    from edgeradar.profile import count_module
+
+    class Pool(torch.nn.Module):
+        def forward(self, x):
+            return torch.nn.functional.max_pool3d(x, 3, stride=2, padding=1)
+
+    x = torch.rand(1, 2, 8, 8, 8)
+    expected = 2 * 4 * 4 * 4 * 27  # output elements x kernel volume
+    assert count_module(Pool(), (x,), "g", "x").elementwise == expected
+    path = export_module(Pool(), (x,), tmp_path / "pool.onnx", input_names=["x"], output_names=["y"])
+    assert count_onnx_file(path).elementwise == expected

@@ -107,3 +107,21 @@ def test_same_seed_same_weights_and_resume_continues_exactly(point_dataset, tmp_
     r = torch.load(tmp_path / "r.pt", weights_only=True)
     assert r["training"]["epochs_done"] == 2
     assert all(torch.allclose(a[k].float(), r["state_dict"][k].float(), atol=1e-6) for k in a)
+
+
+def test_resuming_a_checkpoint_of_another_revision_is_refused(checkpoint_for, export_data, tmp_path):
+    from tests.conftest import SMALL as SMALL_MODELS
+
+    ckpt = torch.load(checkpoint_for("rtnh", "p3dp"), weights_only=True)
+    ckpt["model"]["revision"] = 1  # RTNH-style's dense revision
+    for k in ("format", "format_version", "edgeradar_version", "torch_version"):
+        ckpt.pop(k)
+    old = tmp_path / "old.pt"
+    save_checkpoint(old, ckpt)
+    before = old.read_bytes()
+    with pytest.raises(CheckpointError, match=r"old.pt: model 'rtnh' is revision 1; this edgeradar builds revision 2 "
+                                              r"\(sparse 3-D convolutions.*retrain it"):
+        train("rtnh", export_data / "tensor", old, preprocess="p3dp", model_config=SMALL_MODELS["rtnh"],
+              grid=GridConfig(max_pillars=1500), config=TrainConfig(epochs=2, batch_size=2),
+              cache_dir=tmp_path / "cache", resume=True)
+    assert old.read_bytes() == before  # the refused checkpoint is left as it was
