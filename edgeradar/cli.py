@@ -778,8 +778,8 @@ def eval_boxes(
 
 def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int], quick: bool,
                 models: Optional[list[str]], preprocess: Optional[list[str]], figures: Optional[Path], force: bool,
-                as_json: bool, scale=None) -> None:
-    from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment, sequential_map
+                as_json: bool, scale) -> None:
+    from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment
     from .scale.cells import CellMapper
     from .experiment.spec import table_rows
     from .experiment.table import claims_text, rich_table
@@ -788,14 +788,14 @@ def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int
     if n_seeds < 1:
         _fail(f"experiment: --seeds must be >= 1, got {n_seeds}")
     cells = len(table_rows(table, models, preprocess)) * n_seeds
-    if figures is not None:  # refused before the run, by the figures' own rule (an existing non-empty folder)
-        check_output(figures, True, [out, data], flag="--figures")
-        if figures.is_dir() and any(figures.iterdir()) and not force:
-            _fail(f"{figures} exists and is not empty; choose another --figures or pass --force")
+    if figures is not None:  # refused before the run, by the figures' own rule
+        from .figures.experiment import refuse_non_empty
+
+        refuse_non_empty(check_output(figures, True, [out, data], flag="--figures"), force, flag="--figures")
     with progress_bar(f"experiment {table}", cells, enabled=not as_json) as adv:
         result = run_experiment(table, out, seeds=range(n_seeds), sizes=(QUICK_SIZES if quick else FULL_SIZES)[table],
                                 data=data, models=models, preprocess=preprocess, progress=adv,
-                                map_cells=CellMapper(scale) if scale is not None else sequential_map)
+                                map_cells=CellMapper(scale))
     if figures is not None:
         from .figures import write_experiment_figures  # engineer fig14's module (contract 3)
 

@@ -188,12 +188,12 @@ def deploy_steps(out: Path, bundle: Path, points_dir: Path, bar=_null_bar) -> li
 
     from .eval.bundle_eval import evaluate_bundle
 
-    seq = point_sequences(points_dir)[0]
-    frames = [(frame.points(), frame.pose, frame.timestamp) for frame in seq.frames]
+    sequences = point_sequences(points_dir)
+    frames = [(frame.points(), frame.pose, frame.timestamp) for frame in sequences[0].frames]
     python_dets = _push_all(Pipeline(bundle), frames)
     steps = [{"step": "runtime (numpy + onnxruntime) on one sequence", "frames": len(python_dets),
               "detections": sum(len(d) for d in python_dets), "ms_per_frame": _median_ms(python_dets)}]
-    n_frames = sum(len(s.frames) for s in point_sequences(points_dir))
+    n_frames = sum(len(s.frames) for s in sequences)
     with bar("evaluate the bundle", n_frames) as adv:
         write_json(out / BUNDLE_EVAL, evaluate_bundle(bundle, points_dir, progress=adv))
     steps.append(_profile_step(out, bundle, out / BUNDLE_EVAL, bar))

@@ -42,7 +42,7 @@ import numpy as np
 import onnx
 
 from edgeradar.registry import Registry
-from edgeradar_runtime.bundle_format import DEFAULT_PRECISION, MODEL_INPUTS, PRECISIONS
+from edgeradar_runtime.bundle_format import MODEL_INPUTS
 
 WEIGHTED_OPS = ("Conv", "ConvTranspose", "Gemm", "MatMul")
 # int8: the convolutions only. Quantizing the linear maps and attention products too made the
@@ -243,9 +243,3 @@ PRECISION_METHODS.register("fp16", Precision(
 PRECISION_METHODS.register("int8", Precision(
     "int8", to_int8, True, LowerPrecisionBounds(score_atol=0.15, confident_recall=0.8),
     "static int8 (QDQ) convolutions, the head's output convolutions kept float32, calibrated on training frames"))
-assert PRECISION_METHODS.names() == PRECISIONS and DEFAULT_PRECISION in PRECISIONS  # one list of names
-
-
-def quantized_op_count(model_path: str | Path) -> int:
-    """Nodes of onnxruntime's quantized op types in a graph (0 for a float graph)."""
-    return sum(n.op_type in QUANTIZED_OPS for n in onnx.load(str(model_path), load_external_data=False).graph.node)

@@ -69,7 +69,8 @@ def evaluate_bundle(bundle: str | Path, data: str | Path, save_predictions: str 
     """Score a bundle through ``edgeradar_runtime.Pipeline``; same JSON as :func:`evaluate_checkpoint`."""
     from edgeradar_runtime import Pipeline
 
-    from .scaled import engine_fields, predict_scaled
+    from ..scale.mapping import engine_fields
+    from .scaled import predict_scaled
 
     check_predictions_output(save_predictions, force, bundle, data)
     pipe = Pipeline(bundle)

@@ -7,7 +7,8 @@ from typing import Callable
 
 from ..predict import Predictor, check_model_data, predict_dataset
 from ..scale import ScaleOptions
-from .scaled import engine_fields, predict_scaled
+from ..scale.mapping import engine_fields
+from .scaled import predict_scaled
 from .scoring import check_predictions_output, score_stream
 
 

@@ -81,6 +81,3 @@ def predict_scaled(model: str | Path, data: str | Path, kind: str, scale: ScaleO
         yield from unit
 
 
-def engine_fields(info: dict) -> dict:
-    """What an eval result says about where it ran: ``engine`` and ``workers`` (this process: inline, 1)."""
-    return {"engine": info.get("engine", "inline"), "workers": info.get("workers", 1)}

@@ -72,7 +72,7 @@ def _stage(path: Path, compute):
     return result
 
 
-def _train(spec: CellSpec, folder: Path, cache: Path, progress) -> dict:
+def _train(spec: CellSpec, folder: Path, cache: Path) -> dict:
     from ..models import GridConfig
     from ..train import TrainConfig, train
     from ..train.checkpoint import load_checkpoint
@@ -86,7 +86,7 @@ def _train(spec: CellSpec, folder: Path, cache: Path, progress) -> dict:
     train(spec.model, spec.train_data, ckpt, preprocess=spec.preprocess, model_config=spec.model_config,
           grid=GridConfig(pillar_size_m=spec.pillar_size_m, max_pillars=spec.max_pillars),
           config=TrainConfig(epochs=spec.epochs, batch_size=spec.batch_size, lr=spec.lr, seed=spec.seed),
-          cache_dir=cache, resume=resume, progress=progress)
+          cache_dir=cache, resume=resume)
     return load_checkpoint(ckpt)["training"]
 
 
@@ -128,11 +128,8 @@ def _measure(folder: Path, spec: CellSpec) -> dict:
             "fps_basis": f"{FPS_BASIS}; input: {bench['input']['source']}"}
 
 
-def run_cell(spec: CellSpec, work_dir: str | Path, progress=None) -> dict:
-    """Run (or read back) one cell; returns its result (``cell.json``).
-
-    ``progress(n, **fields)``: advanced once per training step (optional; pool workers pass none).
-    """
+def run_cell(spec: CellSpec, work_dir: str | Path) -> dict:
+    """Run (or read back) one cell; returns its result (``cell.json``)."""
     done = read_cell(spec, work_dir)
     if done is not None:
         return {**done, "cached": True}
@@ -140,7 +137,7 @@ def run_cell(spec: CellSpec, work_dir: str | Path, progress=None) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     cache = Path(work_dir) / POINTS_CACHE
-    training = _train(spec, folder, cache, progress)
+    training = _train(spec, folder, cache)
     ev = _stage(folder / "eval.json", lambda: _evaluate(spec, folder, cache))
     measured = _measure(folder, spec) if spec.measure else dict.fromkeys(SEED_INDEPENDENT)
     normal = (ev.get("by_weather") or {}).get("normal")

@@ -73,11 +73,12 @@ def _point_figure(folder: Path, seed: int) -> Path:
                               scene.boxes, folder / FIGURE_FILES["point_density"])
 
 
-def _refuse_non_empty(out_dir: Path, force: bool) -> None:
+def refuse_non_empty(out_dir: Path, force: bool, flag: str = "--out") -> None:
+    """The figures folder's rule: a folder, and empty unless ``force`` (checked before any work)."""
     if out_dir.exists() and not out_dir.is_dir():
-        raise OutputError(f"{out_dir} exists and is not a folder; choose another --out")
+        raise OutputError(f"{out_dir} exists and is not a folder; choose another {flag}")
     if out_dir.is_dir() and any(out_dir.iterdir()) and not force:
-        raise OutputError(f"{out_dir} exists and is not empty; choose another --out or pass --force")
+        raise OutputError(f"{out_dir} exists and is not empty; choose another {flag} or pass --force")
 
 
 def write_figures(out_dir: str | Path, result: dict | None = None, *, seed: int = 0, force: bool = False,
@@ -87,7 +88,7 @@ def write_figures(out_dir: str | Path, result: dict | None = None, *, seed: int 
     ``inputs``: files the caller read (a result file): the folder may not be, hold or lie in one, whatever ``force``.
     """
     out_dir = check_output(out_dir, force=True, inputs=inputs)  # overlap with an input, writability, leftovers
-    _refuse_non_empty(out_dir, force)
+    refuse_non_empty(out_dir, force)
     rows = check_result(result) if result is not None else None
     advance = progress or (lambda *a, **k: None)
     with atomic_dir(out_dir, force=True) as tmp:

@@ -24,7 +24,8 @@ from torch import nn
 from .._config import Interval, Triple, ValidatedConfig
 from .detector import Detector
 from .head import AnchorHead
-from .sparse import SparseConvBlock, SparseToBEV, SparseVolume, coords_of_padded, padded_index, padded_shape
+from .sparse import (SparseConvBlock, SparseToBEV, SparseVolume, coords_of_padded, padded_index, padded_shape,
+                     row_table)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,8 +84,7 @@ class RTNH(Detector):
         occupied = torch.nonzero(num > 0)[:, 0]                                           # (V,) ascending
         # row + 1 of each occupied voxel (0: empty): one table over the grid, the only grid-sized
         # work besides the counts; it is also the volume's look-up table for the first convolution
-        rows = torch.zeros(num.shape[0], dtype=torch.int64).index_put(
-            (occupied,), torch.arange(occupied.shape[0], dtype=torch.int64) + 1)
+        rows = row_table(occupied, num.shape[0])
         centre = (idx.to(xyz.dtype) + 0.5) * self.size + self.origin
         feats = torch.cat([self.encoder(points), xyz - centre], dim=1) * inside.unsqueeze(1).to(xyz.dtype)
         sums = torch.zeros(occupied.shape[0] + 1, feats.shape[1]).index_add(0, rows[cell], feats)

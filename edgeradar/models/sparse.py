@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 
 import torch
 import torch.nn.functional as F
@@ -50,9 +51,7 @@ class SparseVolume:
         """Row + 1 of every active cell of the padded grid, 0 for empty and padding cells; built once
         per set of sites, then read by the submanifold convolution on them and the strided one after."""
         if self._rows is None:
-            b, nz, ny, nx = padded_shape(self.shape)
-            self._rows = torch.zeros(b * nz * ny * nx, dtype=torch.int64).index_put(
-                (padded_index(self.coords, self.shape),), torch.arange(self.coords.shape[0], dtype=torch.int64) + 1)
+            self._rows = row_table(padded_index(self.coords, self.shape), math.prod(padded_shape(self.shape)))
         return self._rows
 
     def dense(self) -> torch.Tensor:
@@ -61,6 +60,12 @@ class SparseVolume:
         c = self.feats.shape[1]
         grid = torch.zeros(b * nz * ny * nx, c, dtype=self.feats.dtype).index_put((self.linear(),), self.feats)
         return grid.reshape(b, nz, ny, nx, c).permute(0, 4, 1, 2, 3)
+
+
+def row_table(cells: torch.Tensor, size: int) -> torch.Tensor:
+    """(size,) int64: row + 1 of each of the distinct ``cells`` (V,), 0 elsewhere."""
+    return torch.zeros(size, dtype=torch.int64).index_put(
+        (cells,), torch.arange(cells.shape[0], dtype=torch.int64) + 1)
 
 
 def linear_index(coords: torch.Tensor, shape) -> torch.Tensor:
@@ -205,10 +210,11 @@ class SparseToBEV(nn.Module):
         return maps.reshape(b, ny, nx, c_out).permute(0, 3, 1, 2)
 
 
-def dense_reference(volume: SparseVolume, blocks, to_bev: SparseToBEV) -> tuple[torch.Tensor, torch.Tensor]:
-    """The same network in dense form (eval mode): ``F.conv3d`` over the zero-filled volume, BN
-    as the per-channel affine map, ReLU, then zeros outside the active mask (a strided block's
-    mask: any active input in the window, a 3 x 3 x 3 max-pool). Returns (BEV map, final mask)."""
+def dense_reference(volume: SparseVolume, blocks, to_bev: SparseToBEV) -> tuple[torch.Tensor, ...]:
+    """The same network in dense form (eval mode): ``F.conv3d`` over the zero-filled volume, torch's
+    batch norm with the running statistics, ReLU, then zeros outside the active mask (a strided
+    block's mask: any active input in the window, a 3 x 3 x 3 max-pool). Returns (BEV map, the last
+    block's dense features, its mask)."""
     x = volume.dense()
     mask = (torch.zeros_like(x[:, :1]).index_put(
         (volume.coords[:, 0], torch.zeros_like(volume.coords[:, 0]), *volume.coords[:, 1:].unbind(1)),
@@ -216,14 +222,12 @@ def dense_reference(volume: SparseVolume, blocks, to_bev: SparseToBEV) -> tuple[
     for block in blocks:
         if block.stride != 1:
             mask = F.max_pool3d(mask, 3, stride=block.stride, padding=1)
-        y = F.conv3d(x, block.conv.weight, stride=block.stride, padding=1)
-        n = block.norm
-        scale = n.weight / torch.sqrt(n.running_var + n.eps)
-        y = (y - n.running_mean.view(1, -1, 1, 1, 1)) * scale.view(1, -1, 1, 1, 1) + n.bias.view(1, -1, 1, 1, 1)
-        x = torch.relu(y) * mask
-    n = to_bev.norm
-    scale = n.weight / torch.sqrt(n.running_var + n.eps)
-    bev = F.conv3d(x, to_bev.conv.weight).squeeze(2)
-    bev = (bev - n.running_mean.view(1, -1, 1, 1)) * scale.view(1, -1, 1, 1) + n.bias.view(1, -1, 1, 1)
+        x = torch.relu(_running_norm(block.norm, F.conv3d(x, block.conv.weight, stride=block.stride, padding=1)))
+        x = x * mask
+    bev = _running_norm(to_bev.norm, F.conv3d(x, to_bev.conv.weight).squeeze(2))
     columns = mask.amax(dim=2)  # (B, 1, Y, X): a column with an active site
-    return torch.relu(bev) * columns, mask
+    return torch.relu(bev) * columns, x, mask
+
+
+def _running_norm(norm: torch.nn.modules.batchnorm._BatchNorm, y: torch.Tensor) -> torch.Tensor:
+    return F.batch_norm(y, norm.running_mean, norm.running_var, norm.weight, norm.bias, False, 0.0, norm.eps)

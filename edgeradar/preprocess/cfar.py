@@ -30,7 +30,7 @@ from ..errors import ConfigError
 from .p3dp import DENSITY_CONFIG, p3dp_density
 from .graph_ops import take
 from .tensor_input import TENSOR_KIND
-from .tensor_common import (ROI_TILE_BINS, CellGeometry, RoiFilterDifference, TensorFront, TensorGrid,
+from .tensor_common import (CellGeometry, RoiFilterDifference, TensorFront, TensorGrid,
                             points_from_indices)
 
 
@@ -115,7 +115,7 @@ class CFARModule(torch.nn.Module):
         self.geometry = CellGeometry(grid)
         outer = [g + t for g, t in zip(config.guard_cells, config.train_cells)]
         self.boxes = RoiFilterDifference([tuple(_box_kernel(h) for h in outer),
-                                          tuple(_box_kernel(h) for h in config.guard_cells)], grid, ROI_TILE_BINS)
+                                          tuple(_box_kernel(h) for h in config.guard_cells)], grid)
         self.scale = config.alpha / config.training_cell_count
         self.density = DENSITY_CONFIG.density_module(grid) if with_density else None
         self.register_buffer("roi_index", torch.as_tensor(grid.roi_index))

@@ -237,7 +237,7 @@ class RoiFilterDifference(torch.nn.Module):
     ``grid.roi_index`` order) to its place there.
     """
 
-    def __init__(self, kernels, grid: "TensorGrid", tile_bins: int):
+    def __init__(self, kernels, grid: "TensorGrid", tile_bins: int = ROI_TILE_BINS):
         super().__init__()
         if len(kernels) != 2:
             raise InputError(f"RoiFilterDifference: expected two filters, got {len(kernels)}")
@@ -350,13 +350,12 @@ class DogDensity(torch.nn.Module):
     units, so density = ``-abs_at * unit_scale`` (:meth:`at`).
     """
 
-    def __init__(self, sigma1_cells: float, sigma2_cells: float, domain: str, grid: "TensorGrid",
-                 tile_bins: int = ROI_TILE_BINS):
+    def __init__(self, sigma1_cells: float, sigma2_cells: float, domain: str, grid: "TensorGrid"):
         super().__init__()
         if domain not in DENSITY_DOMAINS:
             raise InputError(f"DogDensity.domain: expected one of {', '.join(DENSITY_DOMAINS)}, got {domain!r}")
         k1, k2 = gaussian_kernel(sigma1_cells), gaussian_kernel(sigma2_cells)
-        self.filters = RoiFilterDifference([(k1, k1, k1), (k2, k2, k2)], grid, tile_bins)
+        self.filters = RoiFilterDifference([(k1, k1, k1), (k2, k2, k2)], grid)
         self.domain = domain
         self.unit_scale = 10.0 / math.log(10.0) if domain == "db" else 1.0
         bins = self.filters.read_bins

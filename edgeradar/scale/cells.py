@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any, Callable, Sequence
 
-from .mapping import map_ordered
+from .mapping import engine_fields, map_ordered
 from .options import INLINE, ScaleOptions
 
 ONE_PROCESS = {"engine": INLINE, "workers": 1}
@@ -32,7 +32,7 @@ class CellMapper:
     def __call__(self, fn: Callable, items: Sequence, progress: Callable[..., None] | None = None) -> list:
         info: dict = {}
         results = map_ordered(fn, items, progress=progress, name=_cell_name, info=info, **self.options.map_kwargs())
-        self.record = {"engine": info.get("engine", INLINE), "workers": info.get("workers", 1)}
+        self.record = engine_fields(info)
         return results
 
 

@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from .failures import ItemFailed, raise_failures
-from .mapping import map_ordered
+from .mapping import engine_fields, map_ordered
 from .memory import peak_rss_mb
-from .options import INLINE, ScaleOptions
+from .options import ScaleOptions
 from .resume import HASH_KEY, ResumableDir, config_hash, sources_stat
 
 
@@ -75,7 +75,7 @@ def run_frames(out_dir: Path, header: dict, tasks: Sequence[FrameTask], job: Cal
                                       f"redo only the failed ones")
     manifest = dict(header)
     manifest[HASH_KEY] = chash
-    manifest["engine"], manifest["workers"] = info.get("engine", INLINE), info.get("workers", 1)
+    manifest.update(engine_fields(info))
     if scale.ray_address is not None and scale.record().get("ray_address"):
         manifest["ray_address"] = scale.ray_address
     manifest["frames"] = [run.entries[t.file] for t in tasks]

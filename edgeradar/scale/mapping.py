@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Any, Callable, Sequence
 
 from .failures import ItemFailed, reason_of
-from .options import ScaleOptions
+from .options import INLINE, ScaleOptions
 from .rate import Throughput
 
 DEFAULT_RETRIES = 2
@@ -28,6 +28,12 @@ def _inline(fn: Callable, items: Sequence, names: Sequence[str], on_done: Callab
         except Exception as exc:  # the item's own failure; KeyboardInterrupt goes through
             value = ItemFailed(i, names[i], reason_of(exc))
         on_done(i, value)
+
+
+def engine_fields(info: dict) -> dict:
+    """Where work ran, from the ``info`` a :func:`map_ordered` call filled: ``engine`` and ``workers``
+    (this process, one worker, where no call filled it: work done without the mapping)."""
+    return {"engine": info.get("engine", INLINE), "workers": info.get("workers", 1)}
 
 
 def map_ordered(fn: Callable, items: Sequence, *, workers: int | None = None, ray_address: str | None = None,

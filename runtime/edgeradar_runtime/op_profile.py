@@ -18,7 +18,9 @@ first) and ``nodes`` (the :data:`TOP_NODES` largest single nodes). For tensor bu
 
 from __future__ import annotations
 
+import bisect
 import json
+import math
 import os
 import tempfile
 from collections import defaultdict
@@ -40,6 +42,12 @@ def profile_files(out_dir: Path) -> dict[str, Path]:
     return {g: out_dir / f"{g}{PROFILE_SUFFIX}" for g in GRAPHS}
 
 
+def _within(ts: float, runs: list[tuple[float, float]]) -> bool:
+    """``ts`` inside one of the sorted ``runs`` (start, end): a bisection, not a scan of every run."""
+    k = bisect.bisect_right(runs, (ts, math.inf)) - 1
+    return k >= 0 and ts <= runs[k][1]
+
+
 def summarise_profile(path: str | Path, skip_runs: int = 0) -> dict:
     """Kernel time by operator type and by node in an onnxruntime profile, without its first ``skip_runs`` runs."""
     try:
@@ -54,7 +62,7 @@ def summarise_profile(path: str | Path, skip_runs: int = 0) -> dict:
         name = e.get("name", "")
         if e.get("cat") != "Node" or not name.endswith("_kernel_time"):
             continue
-        if not any(lo <= e["ts"] <= hi for lo, hi in runs):
+        if not _within(e["ts"], runs):
             continue
         op = e.get("args", {}).get("op_name", "?")
         node = name[:-len("_kernel_time")]

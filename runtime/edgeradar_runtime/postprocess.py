@@ -35,17 +35,16 @@ from .bundle_format import BOX_CODE, DIR_OFFSET, AnchorSpec, decode, direction_b
 def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_out: int) -> np.ndarray:
     """Greedy NMS on rotated BEV IoU; returns kept indices, highest score first.
 
-    The IoU (polygon clipping, the costly part) is computed only from each kept box to the
-    later boxes still alive whose circumscribed circles reach it: boxes apart share no area,
-    and a suppressed box suppresses nothing. A detector's candidates crowd around its objects,
-    so most are suppressed by the first kept box of their crowd (256 candidates on 8 objects:
-    about 8x faster than the full 256 x 256 IoU matrix, the same kept boxes).
+    The IoU is computed only from each kept box to the later boxes still alive (a suppressed box
+    suppresses nothing), and ``iou_bev`` clips polygons only for pairs whose circumscribed
+    circles meet. A detector's candidates crowd around its objects, so most are suppressed by
+    the first kept box of their crowd (256 candidates on 8 objects: 13x faster than greedy NMS
+    over the full 256 x 256 IoU matrix, timed side by side; the same kept boxes, tested).
     """
     order = np.argsort(-scores, kind="stable")
     if len(order) == 0:
         return order
     ordered = boxes[order]
-    radius = 0.5 * np.hypot(ordered[:, 3], ordered[:, 4])
     alive = np.ones(len(order), dtype=bool)
     keep = []
     for i in range(len(order)):
@@ -54,12 +53,10 @@ def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max
         keep.append(order[i])
         if len(keep) >= max_out:
             break
-        later = ordered[i + 1:]
-        reach = np.hypot(later[:, 0] - ordered[i, 0], later[:, 1] - ordered[i, 1]) < radius[i] + radius[i + 1:]
-        near = np.nonzero(alive[i + 1:] & reach)[0] + i + 1
-        if len(near):
-            iou = iou_bev(np.repeat(ordered[i:i + 1], len(near), axis=0), ordered[near], pairwise=False)
-            alive[near[iou > iou_threshold]] = False
+        later = np.nonzero(alive[i + 1:])[0] + i + 1
+        if len(later):
+            iou = iou_bev(ordered[i:i + 1], ordered[later])[0]
+            alive[later[iou > iou_threshold]] = False
     return np.asarray(keep, dtype=np.int64)
 
 

@@ -43,3 +43,20 @@ def test_an_output_inside_the_data_is_refused(tmp_path):
     proc = run_cli("experiment", "tensor", "--data", str(tmp_path / "mine"), "--out", str(tmp_path / "mine" / "exp"))
     assert proc.returncode == 2
     assert "lies inside the input" in proc.stderr
+
+
+@pytest.mark.parametrize("existing, message", [
+    ("file", "exists and is not a folder; choose another --figures"),
+    ("full folder", "exists and is not empty; choose another --figures or pass --force"),
+])
+def test_a_figures_path_the_figures_would_refuse_is_refused_before_the_run(tmp_path, existing, message):
+    figures = tmp_path / "figs"
+    if existing == "file":
+        figures.write_text("not a folder")
+    else:
+        figures.mkdir()
+        (figures / "old.png").write_text("x")
+    proc = run_cli("experiment", "points", "--quick", "--out", str(tmp_path / "exp"), "--figures", str(figures))
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr and proc.stderr.strip().count("\n") == 0
+    assert not (tmp_path / "exp").exists()

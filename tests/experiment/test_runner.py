@@ -1,6 +1,5 @@
 """A tiny experiment end to end: the result's shape, the cache (a rerun trains nothing), resuming, map_cells."""
 
-import functools
 import json
 import pickle
 
@@ -83,17 +82,17 @@ def test_an_interrupted_cell_resumes_at_its_stage(tiny, monkeypatch):
 @pytest.mark.slow
 def test_map_cells_gets_picklable_work_in_order(tiny):
     out, _ = tiny
-    seen = []
+    seen, fns = [], []
 
     def recording_map(fn, items, progress):
         pickle.dumps(fn)
+        fns.append(fn)
         seen.extend(items)
         return sequential_map(fn, items, progress)
 
     result = _run(out, map_cells=recording_map)
     assert [(s.model, s.seed, s.measure) for s in seen] == [("pointpillars", 0, True), ("pointpillars", 1, False)]
-    assert isinstance(seen[0].__class__, type) and run_cell.__module__ == "edgeradar.experiment.cells"
-    assert isinstance(functools.partial(run_cell, work_dir=out), functools.partial)
+    assert fns[0].func is run_cell and fns[0].keywords == {"work_dir": out}
     assert result["cells_cached"] == 2
 
 

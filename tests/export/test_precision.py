@@ -13,9 +13,9 @@ import pytest
 from edgeradar.export.calibration import calibration_folder, calibration_frames
 from edgeradar.export.onnx_export import ExportError, ParityError
 from edgeradar.export.parity import matched_boxes
-from edgeradar.export.precision import PRECISION_METHODS, QUANTIZED_OPS, quantized_op_count
+from edgeradar.export.precision import PRECISION_METHODS, QUANTIZED_OPS
 from edgeradar_runtime import BundleError, Pipeline, check_bundle, clib
-from edgeradar_runtime.bundle_format import PRECISIONS, bundle_precision, validate_manifest
+from edgeradar_runtime.bundle_format import DEFAULT_PRECISION, PRECISIONS, bundle_precision, validate_manifest
 
 from ..faults.cli_helpers import assert_one_error_line, run_cli
 
@@ -56,7 +56,7 @@ def test_calibration_frame_count_must_be_a_positive_integer(count):
 
 
 def test_registry_names_are_the_bundle_formats():
-    assert PRECISION_METHODS.names() == PRECISIONS
+    assert PRECISION_METHODS.names() == PRECISIONS and DEFAULT_PRECISION in PRECISIONS  # one list of names
     assert [PRECISION_METHODS.get(n).needs_calibration for n in PRECISIONS] == [False, False, True]
 
 
@@ -151,7 +151,7 @@ def test_int8_manifest_records_precision_and_calibration(int8_bundle, runtime_po
 def test_int8_detector_holds_quantized_ops_and_onnxruntime_fuses_them(int8_bundle, tmp_path):
     graph = onnx.load(str(int8_bundle / "model.onnx")).graph
     ops = Counter(n.op_type for n in graph.node)
-    assert ops["QuantizeLinear"] > 0 and ops["DequantizeLinear"] > 0 and quantized_op_count(int8_bundle / "model.onnx") > 0
+    assert ops["QuantizeLinear"] > 0 and ops["DequantizeLinear"] > 0 and sum(ops[o] for o in QUANTIZED_OPS) > 0
     keep_float = set(json.loads((int8_bundle / "manifest.json").read_text())["precision"]["details"]["float32_nodes"])
     producer = {o: n for n in graph.node for o in n.output}
     int8_weights = {i.name for i in graph.initializer if i.data_type == onnx.TensorProto.INT8}

@@ -40,7 +40,8 @@ def test_sparse_conv_equals_dense_conv3d_at_its_sites_and_keeps_the_rest_empty(s
     dense = F.conv3d(volume.dense(), weight, stride=stride, padding=1)
     sites = _mask(out)
     assert got.shape == dense.shape and sites.sum() == len(out.coords)
-    assert len(out.coords) == len(volume.coords) if stride == 1 else len(out.coords) < len(volume.coords) * 8
+    if stride != 1:  # each input reaches at most 8 outputs of a stride-2 window (a submanifold one keeps its sites)
+        assert len(volume.coords) < len(out.coords) < len(volume.coords) * 8
     torch.testing.assert_close(got.permute(0, 2, 3, 4, 1)[sites], dense.permute(0, 2, 3, 4, 1)[sites],
                                rtol=1e-5, atol=1e-5)
     assert torch.count_nonzero(got.permute(0, 2, 3, 4, 1)[~sites]) == 0
@@ -70,25 +71,11 @@ def test_sparse_blocks_match_the_dense_masked_network():
     with torch.no_grad():
         sparse_out = blocks(volume)
         bev = to_bev(sparse_out)
-        ref_bev, ref_mask = dense_reference(volume, list(blocks), to_bev)
+        ref_bev, ref_feats, ref_mask = dense_reference(volume, list(blocks), to_bev)
     assert torch.equal(_mask(sparse_out), ref_mask[:, 0] > 0)
-    torch.testing.assert_close(sparse_out.dense(), _masked(ref_mask, volume, blocks), rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(sparse_out.dense(), ref_feats, rtol=1e-5, atol=1e-5)
     torch.testing.assert_close(bev, ref_bev, rtol=1e-5, atol=1e-5)
     assert bev.shape == (2, 6, 5, 6) and bev.abs().sum() > 0
-
-
-def _masked(mask, volume, blocks):
-    """The dense network's last features (recomputed, the reference keeps only the BEV map)."""
-    x, m = volume.dense(), _mask(volume).unsqueeze(1).float()
-    for block in blocks:
-        if block.stride != 1:
-            m = F.max_pool3d(m, 3, stride=block.stride, padding=1)
-        n = block.norm
-        y = F.batch_norm(F.conv3d(x, block.conv.weight, stride=block.stride, padding=1), n.running_mean,
-                         n.running_var, n.weight, n.bias, False, 0.0, n.eps)
-        x = torch.relu(y) * m
-    assert torch.equal(m, mask)
-    return x
 
 
 def _rtnh():
