@@ -365,7 +365,8 @@ def bench_speed_cmd(
     for k in keys:
         table.add_column(k, justify="right")
     for m, v in result["methods"].items():
-        table.add_row(m, *(f"{v[k]:.2f}" if isinstance(v.get(k), float) else str(v.get(k, "")) for k in keys))
+        table.add_row(m, *(f"{v[k]:.2f}" if isinstance(v.get(k), float) else
+                           "-" if v.get(k) is None else str(v[k]) for k in keys))
     console.print(table)
 
 

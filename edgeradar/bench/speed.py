@@ -161,6 +161,9 @@ def bench_points(repeat: int = 7, seed: int = 0, exporter: str = "dynamo", sizes
 
 
 OCCUPANCY = (0.1, 0.25, 0.5, 1.0)  # shares of max_pillars occupied in bench_detectors' frames
+# a frame with one occupied pillar: what every frame pays whatever it holds (a model's dense BEV
+# backbone and head, fixed overheads); the rest of a frame's time is the part that follows the frame
+FLOOR_PILLARS = 1
 POINTS_PER_PILLAR = 8              # about what P3DP leaves per occupied pillar on a full-size frame (7.9 measured)
 
 
@@ -184,6 +187,11 @@ def occupied_frame(grid, roi, pillars: int, features: tuple[str, ...], seed: int
     return pts
 
 
+def _ratio(num: float, den: float) -> float | None:
+    """``num / den``, or None (JSON null) where the denominator is not positive (timing noise)."""
+    return num / den if den > 0 else None
+
+
 def bench_detectors(repeat: int = 5, seed: int = 0, models=None, occupancy=OCCUPANCY,
                     exporter: str = "dynamo") -> dict:
     """Every detector (default config, full-size grid): ONNX graph vs torch eager on the same frame
@@ -193,7 +201,11 @@ def bench_detectors(repeat: int = 5, seed: int = 0, models=None, occupancy=OCCUP
     each, on the point features (x, y, z, v_r, rcs, rho, dt: every model reads them). Weights are
     the untrained initial ones (latency does not depend on their values). ``memory_pass_ms``: one
     ``np.sum`` over a full-size K-Radar tensor, in the same run, the yardstick of the real-time
-    targets.
+    targets. ``floor_ms``: the graph on a frame with :data:`FLOOR_PILLARS` occupied pillar, the
+    cost every frame pays (dense backbone and head); ``above_floor_at_<lo>_vs_<hi>_pillars`` is the
+    time above it at the lowest occupancy over the time above it at the highest, the share of
+    the frame-dependent cost a sparse frame still pays (null where timing noise puts the highest
+    occupancy at the floor).
     """
     from edgeradar.export import export_module, onnx_session
 
@@ -206,7 +218,7 @@ def bench_detectors(repeat: int = 5, seed: int = 0, models=None, occupancy=OCCUP
     for name in names:
         MODELS.get(name)  # an unknown name is refused before anything is exported
     counts = [max(1, int(round(share * grid.max_pillars))) for share in occupancy]
-    frames = {n: occupied_frame(grid, PAPER_ROI, n, POINT_FEATURES, seed) for n in counts}
+    frames = {n: occupied_frame(grid, PAPER_ROI, n, POINT_FEATURES, seed) for n in {FLOOR_PILLARS, *counts}}
     full = frames[max(counts)]
     tensor = np.random.default_rng(seed).exponential(1.0, kradar_axes().shape).astype(np.float32)
     contenders = {"memory_pass": lambda: np.sum(tensor)}
@@ -234,14 +246,20 @@ def bench_detectors(repeat: int = 5, seed: int = 0, models=None, occupancy=OCCUP
     mem = timings["memory_pass"]["median_ms"]
     out = {"benchmark": "speed", "only": "detectors", "repeat": repeat, "machine": machine_info(),
            "max_pillars": grid.max_pillars, "points_per_pillar": POINTS_PER_PILLAR, "pillars": counts,
+           "floor_pillars": FLOOR_PILLARS,
            "memory_pass_ms": mem, "methods": {}}
     lo, hi = min(counts), max(counts)
     for name in names:
         onnx_full = timings[f"{name}/onnx/{hi}"]["median_ms"]
         torch_ms = timings[f"{name}/torch"]["median_ms"]
+        onnx_lo = timings[f"{name}/onnx/{lo}"]["median_ms"]
+        floor = timings[f"{name}/onnx/{FLOOR_PILLARS}"]["median_ms"]
         row = {"onnx_ms": onnx_full, "torch_ms": torch_ms, "onnx_speedup_vs_torch": torch_ms / onnx_full,
                "onnx_vs_memory_pass": onnx_full / mem,
-               f"onnx_ms_at_{lo}_vs_{hi}_pillars": timings[f"{name}/onnx/{lo}"]["median_ms"] / onnx_full}
+               f"onnx_ms_at_{lo}_vs_{hi}_pillars": onnx_lo / onnx_full,
+               "floor_ms": floor, f"floor_share_at_{lo}_pillars": floor / onnx_lo,
+               # the part of the time that follows the frame: above the floor, at lo against hi
+               f"above_floor_at_{lo}_vs_{hi}_pillars": _ratio(onnx_lo - floor, onnx_full - floor)}
         for n in counts:
             row[f"onnx_ms_at_{n}_pillars"] = timings[f"{name}/onnx/{n}"]["median_ms"]
         out["methods"][name] = row

@@ -30,6 +30,7 @@ import dataclasses
 import torch
 
 from ..geometry import PAPER_ROI, Roi
+from ..preprocess.graph_ops import take
 from .grid import GridConfig
 
 
@@ -44,6 +45,7 @@ class PillarTable:
     points: torch.Tensor          # (M, C) decorated point features (0 for dropped points)
     kept: torch.Tensor            # (M,) bool: the point has a slot in the table
     row: torch.Tensor             # (M,) int64 row of each point in the flat (P*N) table (P*N: dropped)
+    source: torch.Tensor          # (P*N,) int64 point in each slot of the flat table (M: padding)
     mask: torch.Tensor            # (P, N) bool
     cell: torch.Tensor            # (P,) int64 BEV cell of each pillar, ascending
     dropped_points: torch.Tensor  # () int64
@@ -52,9 +54,10 @@ class PillarTable:
     def gather(self, values: torch.Tensor) -> torch.Tensor:
         """(M, K) per-point values -> (P, N, K) by pillar and rank (0 for padding)."""
         p, n = self.mask.shape
-        k = values.shape[1]
-        table = torch.zeros(p * n + 1, k).index_put((self.row,), values)  # dropped points: the extra row
-        return table[:-1].reshape(p, n, k)
+        # one gather of whole rows (the padding slots read an appended zero row): a scatter of the
+        # rows into a zeroed table cost 3 passes over it and 5x the time at 6,000 pillars x 32 slots
+        padded = torch.cat([values, values.new_zeros(1, values.shape[1])])
+        return take(padded, self.source).reshape(p, n, values.shape[1])
 
     @property
     def features(self) -> torch.Tensor:
@@ -109,8 +112,10 @@ class Pillarizer(torch.nn.Module):
                               torch.full_like(xyz[:, 2], self.z_center)], dim=1)
         decorated = torch.cat([feats, xyz - mean[slot], xyz - centre], dim=1) * w
         tmask = torch.zeros(p * self.n_max + 1, dtype=torch.bool).index_put((row,), kept)
+        # dropped points all write the extra slot, which is cut off
+        source = torch.full((p * self.n_max + 1,), m, dtype=torch.int64).scatter(0, row, torch.arange(m))[:-1]
         return PillarTable(
-            points=decorated, kept=kept, row=row,
+            points=decorated, kept=kept, row=row, source=source,
             mask=tmask[:-1].reshape(p, self.n_max), cell=pillar_cell,
             dropped_points=(inside & ~kept).sum(),
             dropped_pillars=n_pillars - n_kept,

@@ -97,4 +97,12 @@ def test_bench_detectors_times_each_occupancy_of_the_models_asked_for():
     assert out["memory_pass_ms"] > 0 and row["torch_ms"] > 0
     assert all(row[f"onnx_ms_at_{n}_pillars"] > 0 for n in out["pillars"])
     assert row["onnx_ms"] == row["onnx_ms_at_6000_pillars"]  # the full-capacity figure is the one reported
-    assert set(out["timings"]) == {"memory_pass", "rtnh/torch", *(f"rtnh/onnx/{n}" for n in out["pillars"])}
+    # the floor: a frame with one occupied pillar, and the time above it at 600 against 6,000 pillars
+    assert out["floor_pillars"] == 1
+    assert set(out["timings"]) == {"memory_pass", "rtnh/torch", "rtnh/onnx/1",
+                                   *(f"rtnh/onnx/{n}" for n in out["pillars"])}
+    floor = out["timings"]["rtnh/onnx/1"]["median_ms"]
+    assert row["floor_ms"] == floor > 0
+    assert row["floor_share_at_600_pillars"] == pytest.approx(floor / row["onnx_ms_at_600_pillars"])
+    above = row["above_floor_at_600_vs_6000_pillars"]
+    assert above is None or above == pytest.approx((row["onnx_ms_at_600_pillars"] - floor) / (row["onnx_ms"] - floor))

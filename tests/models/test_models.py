@@ -85,6 +85,41 @@ def test_pillar_table_holds_the_frames_pillars_not_the_capacity():
     assert empty.features.shape == (0, 4, 8) and int(empty.dropped_points) == 0
 
 
+def _reference_table(cells: np.ndarray, values: np.ndarray, max_pillars: int, max_points: int) -> np.ndarray:
+    """The pillar table as the module docstring defines it, by loops: occupied cells in cell order
+    (the first ``max_pillars``), each cell's points in input order (the first ``max_points``)."""
+    pillars = sorted(set(cells[cells >= 0].tolist()))[:max_pillars]
+    table = np.zeros((len(pillars), max_points, values.shape[1]), np.float32)
+    for slot, cell in enumerate(pillars):
+        for rank, i in enumerate(np.flatnonzero(cells == cell)[:max_points]):
+            table[slot, rank] = values[i]
+    return table
+
+
+def test_pillar_table_lays_points_out_by_cell_and_input_order():
+    grid = GridConfig(max_pillars=30, max_points_per_pillar=3)
+    p = Pillarizer(grid)
+    rng = np.random.default_rng(3)
+    (x0, _), (y0, _) = grid.ranges()
+    # 60 points in about 39 cells of an 8 x 8 patch: crowded cells (points past 3 dropped), cells
+    # past the 30th dropped, one masked point and one off the grid
+    ij = rng.integers(0, 8, (60, 2))
+    xyz = np.column_stack([x0 + (ij[:, 0] + 0.5) * grid.pillar_size_m, y0 + (ij[:, 1] + 0.5) * grid.pillar_size_m,
+                           rng.uniform(-1, 1, 60)]).astype(np.float32)
+    xyz[7, 0] = -50.0
+    mask = np.ones(60, bool)
+    mask[11] = False
+    values = rng.uniform(1, 2, (60, 5)).astype(np.float32)
+    table = p(torch.as_tensor(xyz), torch.zeros(60, 1), torch.as_tensor(mask))
+    nx = grid.shape()[1]
+    cells = np.where(mask & (xyz[:, 0] > x0), ij[:, 1] * nx + ij[:, 0], -1)
+    expected = _reference_table(cells, values, 30, 3)
+    assert len(set(cells.tolist())) > 31 and expected.shape[0] == 30 and (expected[..., 0] > 0).sum() < 60 - 2  # some points are dropped
+    got = table.gather(torch.as_tensor(values)).numpy()
+    np.testing.assert_array_equal(got, expected)
+    np.testing.assert_array_equal(table.mask.numpy(), expected[..., 0] > 0)
+
+
 @pytest.mark.parametrize("name, features", CASES)
 def test_empty_frame_gives_finite_maps(name, features):
     model = build_model(name, None, features, None, GridConfig(max_pillars=1500), PAPER_ROI).eval()
