@@ -115,23 +115,6 @@ def _adds_by_scatter(node: onnx.NodeProto) -> bool:
     return reduction != "none"
 
 
-def _sort_topologically(graph: onnx.GraphProto) -> None:
-    """Reorder ``graph.node`` so every node follows its inputs' producers (the converter appends its casts)."""
-    ready = {i.name for i in graph.input} | {i.name for i in graph.initializer} | {""}
-    pending, ordered = list(graph.node), []
-    while pending:
-        rest = [n for n in pending if not all(i in ready for i in n.input)]
-        placed = [n for n in pending if all(i in ready for i in n.input)]
-        if not placed:
-            raise ValueError(f"graph has a cycle or an unknown input at node {rest[0].name}")
-        for n in placed:
-            ready.update(n.output)
-        ordered += placed
-        pending = rest
-    del graph.node[:]
-    graph.node.extend(ordered)
-
-
 def _drop_float16_round_trips(graph: onnx.GraphProto) -> int:
     """Cast(X -> float16) -> Cast(-> float32) becomes Cast(X -> float32); returns how many.
 
@@ -162,6 +145,7 @@ def _cast_to(node: onnx.NodeProto) -> int:
 
 def to_fp16(model_path: Path, calibration: list | None = None) -> dict:
     from onnxruntime.transformers.float16 import DEFAULT_OP_BLOCK_LIST, convert_float_to_float16
+    from onnxruntime.transformers.onnx_model import OnnxModel
 
     model = onnx.load(str(model_path))
     convert = _weighted_descendants(model.graph)
@@ -169,7 +153,7 @@ def to_fp16(model_path: Path, calibration: list | None = None) -> dict:
     half = convert_float_to_float16(model, keep_io_types=True, node_block_list=block,
                                     op_block_list=list(DEFAULT_OP_BLOCK_LIST))
     round_trips = _drop_float16_round_trips(half.graph)
-    _sort_topologically(half.graph)
+    OnnxModel.graph_topological_sort(half.graph)  # the converter appends its casts after their readers
     del half.graph.value_info[:]  # the converter leaves some stale (float32 where it wrote float16); inferred anew
     onnx.save(half, str(model_path))
     return {"converter": "onnxruntime.transformers.float16 (keep_io_types)",

@@ -139,20 +139,27 @@ def _stage_ms(pipe, det) -> dict:
     return {s: float(ms[s]) for s in STAGES}
 
 
+def timed_frames(pipe, kind: str, inputs: list[ReferenceFrame], warmup: int, frames: int):
+    """Run the first ``warmup`` frames, reset the history, then yield ``(frame, detections, ms)``
+    for the first ``frames`` frames: from the sequence's start again, so the history is the reference's."""
+    for frame in inputs[:warmup]:
+        run_frame(pipe, kind, frame)
+    pipe.reset()
+    for frame in inputs[:frames]:
+        t0 = time.perf_counter()
+        det = run_frame(pipe, kind, frame)
+        yield frame, det, 1e3 * (time.perf_counter() - t0)
+
+
 def _run_path(open_pipe, kind: str, inputs: list[ReferenceFrame], warmup: int, frames: int,
               memory_pass: list | None) -> dict:
     scoped = _reset_peak_rss()
     pipe = open_pipe()
     try:
-        for frame in inputs[:warmup]:
-            run_frame(pipe, kind, frame)
-        pipe.reset()
         stages = {s: [] for s in STAGES + ("total",)}
         boxes = 0
-        for frame in inputs[:frames]:   # from the sequence's start again: the history is the reference's
-            t0 = time.perf_counter()
-            det = run_frame(pipe, kind, frame)
-            stages["total"].append(1e3 * (time.perf_counter() - t0))
+        for frame, det, total_ms in timed_frames(pipe, kind, inputs, warmup, frames):
+            stages["total"].append(total_ms)
             for s, ms in _stage_ms(pipe, det).items():
                 stages[s].append(ms)
             boxes += len(det.scores)

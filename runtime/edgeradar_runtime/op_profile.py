@@ -28,10 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .bench import bench_setup, time_memory_pass
+from .bench import bench_setup, time_memory_pass, timed_frames
 from .errors import RuntimeInputError
 from .pipeline import GRAPHS, Pipeline
-from .reference import run_frame
 
 PROFILE_SUFFIX = ".onnxruntime-profile.json"
 TOP_NODES = 10
@@ -116,11 +115,7 @@ def profile_bundle(bundle: str | Path, out_dir: str | Path | None = None, frames
     with tempfile.TemporaryDirectory(dir=out_dir, prefix=".profile-tmp-") as tmp:
         pipe = Pipeline(bundle, providers, threads, profile_dir=tmp)
         try:
-            for frame in inputs[:warmup]:
-                run_frame(pipe, kind, frame)
-            pipe.reset()
-            for frame in inputs[:frames]:
-                run_frame(pipe, kind, frame)
+            for frame, _, _ in timed_frames(pipe, kind, inputs, warmup, frames):
                 if kind == "tensor":
                     memory_pass.append(time_memory_pass(frame.tensor))
             written = pipe.end_profiling()

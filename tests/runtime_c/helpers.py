@@ -5,7 +5,6 @@ from __future__ import annotations
 import subprocess
 from pathlib import Path
 
-from edgeradar_runtime.example_program import parse_output as parse_example_output  # noqa: F401 (the tests' name)
 from edgeradar_runtime.example_program import write_point_frames  # noqa: F401
 
 RUNTIME = Path(__file__).resolve().parents[2] / "runtime"

@@ -16,9 +16,9 @@ import pytest
 import edgeradar_runtime
 from edgeradar_runtime import BundleError, Pipeline, RuntimeInputError, clib
 from edgeradar_runtime.clib import CPipeline
-from edgeradar_runtime.example_program import write_tensor_frames
+from edgeradar_runtime.example_program import run_program, write_tensor_frames
 
-from .helpers import HERE, RUNTIME, compile_c, parse_example_output, write_point_frames
+from .helpers import HERE, RUNTIME, compile_c, write_point_frames
 
 TOLERANCE = 1e-4
 CODES = {name: code for code, name in clib.ER_CODES.items()}
@@ -72,9 +72,7 @@ def test_history_changes_the_boxes(c_build, point_bundle, point_frames):
 
 def _run_example(c_build, tmp_path, bundle, frames_file):
     exe = compile_c(RUNTIME / "examples" / "er_detect.c", tmp_path / "er_detect", c_build)
-    proc = subprocess.run([str(exe), str(bundle), str(frames_file)], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return parse_example_output(proc.stdout)
+    return run_program(bundle, frames_file, program=exe)
 
 
 def _assert_rows_match(rows, det):
@@ -129,10 +127,8 @@ def test_onnxruntime_root_build_links_the_release_and_gives_pythons_boxes(c_buil
     ldd = subprocess.run(["ldd", str(build / "libedgeradar.so")], capture_output=True, text=True).stdout
     assert f"libonnxruntime.so.1 => {release / 'lib' / 'libonnxruntime.so.1'}" in ldd, ldd
     frames = write_point_frames(tmp_path / "frames.txt", point_frames)
-    run = subprocess.run([str(build / "er_detect"), str(point_bundle), str(frames)], capture_output=True, text=True)
-    assert run.returncode == 0, run.stderr
+    got = run_program(point_bundle, frames, program=build / "er_detect")
     py = Pipeline(point_bundle)
-    got = parse_example_output(run.stdout)
     assert len(got) == len(point_frames)
     for rows, frame in zip(got, point_frames):
         _assert_rows_match(rows, py.push(*frame))
