@@ -2,7 +2,7 @@
 
 Pillarization is part of every pillar detector's forward, so one graph goes from points
 to head maps. With capacities (``GridConfig``) and plain ops (scatter-add, NonZero,
-cumulative sum, argsort, ScatterND):
+cumulative sum, argsort, scatter, gather):
 
 1. cell of each point: ``iy * W + ix`` on the BEV grid; masked or out-of-grid points go
    to a bin past the last cell;
@@ -14,7 +14,10 @@ cumulative sum, argsort, ScatterND):
    number of pillars the frame really has (at most ``max_pillars``): the occupied cells
    come from a NonZero, so the pillar feature net, the attention and the scatter cost
    what the frame holds, not the capacity (``docs/models.md``). Every row of the table
-   is a real pillar; only points inside a pillar are padded (``mask``).
+   is a real pillar; only points inside a pillar are padded (``mask``). The table is one
+   gather of whole rows: ``source`` names the point in each of the P x max_points slots
+   (M, an appended zero row, for a padding slot), scattered once from the kept points'
+   slots.
 
 Dropped points and pillars are counted (``PillarTable.dropped_points`` /
 ``dropped_pillars``); the Python API and the runtime report them.
@@ -44,9 +47,8 @@ class PillarTable:
 
     points: torch.Tensor          # (M, C) decorated point features (0 for dropped points)
     kept: torch.Tensor            # (M,) bool: the point has a slot in the table
-    row: torch.Tensor             # (M,) int64 row of each point in the flat (P*N) table (P*N: dropped)
     source: torch.Tensor          # (P*N,) int64 point in each slot of the flat table (M: padding)
-    mask: torch.Tensor            # (P, N) bool
+    mask: torch.Tensor            # (P, N) bool: the slot holds a point
     cell: torch.Tensor            # (P,) int64 BEV cell of each pillar, ascending
     dropped_points: torch.Tensor  # () int64
     dropped_pillars: torch.Tensor  # () int64
@@ -55,7 +57,7 @@ class PillarTable:
         """(M, K) per-point values -> (P, N, K) by pillar and rank (0 for padding)."""
         p, n = self.mask.shape
         # one gather of whole rows (the padding slots read an appended zero row): a scatter of the
-        # rows into a zeroed table cost 3 passes over it and 5x the time at 6,000 pillars x 32 slots
+        # rows into a zeroed table cost 3 passes over it (docs/models.md)
         padded = torch.cat([values, values.new_zeros(1, values.shape[1])])
         return take(padded, self.source).reshape(p, n, values.shape[1])
 
@@ -96,12 +98,15 @@ class Pillarizer(torch.nn.Module):
         slot = torch.cat([slot_of_cell, n_kept.reshape(1)])[cell]
         slot = torch.where(slot < n_kept, slot, n_kept)                                  # P: dropped
         # rank of each point in its cell, in input order
-        order = torch.argsort(cell * (m + 1) + torch.arange(m, dtype=torch.int64))       # stable by construction
+        point = torch.arange(m, dtype=torch.int64)
+        order = torch.argsort(cell * (m + 1) + point)                                    # stable by construction
         starts = torch.cumsum(counts, 0) - counts
-        rank_sorted = torch.arange(m, dtype=torch.int64) - starts[cell[order]]
+        rank_sorted = point - starts[cell[order]]
         rank = torch.zeros(m, dtype=torch.int64).scatter(0, order, rank_sorted)
         kept = (slot < n_kept) & (rank < self.n_max)
-        row = torch.where(kept, slot * self.n_max + rank, n_kept * self.n_max)
+        # each point's slot in the flat (P*N) table; a dropped point gets its own slot past the
+        # table (P*N + its index), so the scatter below never writes one index twice
+        row = torch.where(kept, slot * self.n_max + rank, p * self.n_max + point)
         # decoration: offsets to the pillar's mean point and to its centre
         w = kept.to(xyz.dtype).unsqueeze(1)
         sums = torch.zeros(p + 1, 3).index_add(0, slot, xyz * w)
@@ -111,12 +116,10 @@ class Pillarizer(torch.nn.Module):
                               (iy.to(xyz.dtype) + 0.5) * self.size + self.origin[1],
                               torch.full_like(xyz[:, 2], self.z_center)], dim=1)
         decorated = torch.cat([feats, xyz - mean[slot], xyz - centre], dim=1) * w
-        tmask = torch.zeros(p * self.n_max + 1, dtype=torch.bool).index_put((row,), kept)
-        # dropped points all write the extra slot, which is cut off
-        source = torch.full((p * self.n_max + 1,), m, dtype=torch.int64).scatter(0, row, torch.arange(m))[:-1]
+        source = torch.full((p * self.n_max + m,), m, dtype=torch.int64).scatter(0, row, point)[:p * self.n_max]
         return PillarTable(
-            points=decorated, kept=kept, row=row, source=source,
-            mask=tmask[:-1].reshape(p, self.n_max), cell=pillar_cell,
+            points=decorated, kept=kept, source=source,
+            mask=(source < m).reshape(p, self.n_max), cell=pillar_cell,
             dropped_points=(inside & ~kept).sum(),
             dropped_pillars=n_pillars - n_kept,
         )

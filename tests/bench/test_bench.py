@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 from edgeradar.bench.bandwidth import bench_bandwidth, roc_auc
 from edgeradar.bench.common import time_ms
 from edgeradar.bench.eval import bench_eval
+from edgeradar.bench.speed import _ratio
 from edgeradar.cli import app
 
 runner = CliRunner()
@@ -104,5 +105,22 @@ def test_bench_detectors_times_each_occupancy_of_the_models_asked_for():
     floor = out["timings"]["rtnh/onnx/1"]["median_ms"]
     assert row["floor_ms"] == floor > 0
     assert row["floor_share_at_600_pillars"] == pytest.approx(floor / row["onnx_ms_at_600_pillars"])
-    above = row["above_floor_at_600_vs_6000_pillars"]
-    assert above is None or above == pytest.approx((row["onnx_ms_at_600_pillars"] - floor) / (row["onnx_ms"] - floor))
+    want = _ratio(row["onnx_ms_at_600_pillars"] - floor, row["onnx_ms"] - floor)
+    assert row["above_floor_at_600_vs_6000_pillars"] == (pytest.approx(want) if want is not None else None)
+
+
+def test_ratio_is_null_where_the_denominator_is_not_positive():
+    assert _ratio(1.0, 4.0) == 0.25 and _ratio(-1.0, 4.0) == -0.25
+    assert _ratio(1.0, 0.0) is None and _ratio(1.0, -2.0) is None
+
+
+def test_detector_table_prints_a_dash_for_a_null_ratio(monkeypatch):
+    import edgeradar.bench.speed as speed
+
+    row = {"onnx_ms": 10.0, "floor_ms": 10.5, "above_floor_at_600_vs_6000_pillars": None}
+    monkeypatch.setattr(speed, "bench_detectors", lambda **_: {"methods": {"rtnh": row}})
+    res = runner.invoke(app, ["bench", "speed", "--only", "detectors"], terminal_width=250)
+    assert res.exit_code == 0, res.output
+    line = next(ln for ln in res.output.splitlines() if "rtnh" in ln)
+    # columns in key order: above_floor..., floor_ms, onnx_ms
+    assert [cell.strip() for cell in line.split("│")[1:-1]] == ["rtnh", "-", "10.50", "10.00"]

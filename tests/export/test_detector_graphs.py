@@ -28,7 +28,9 @@ def test_graph_matches_torch_at_every_occupancy(name, tmp_path):
     assert any(n.op_type == "NonZero" for n in onnx.load(str(path)).graph.node)  # the count comes from the frame
     sess = onnx_session(path)
     sparse = occupied_frame(GRID, PAPER_ROI, 40, POINT_FEATURES, seed=2)
+    crowded = np.concatenate([sparse, sparse[::-1]])   # 16 points in each of 40 pillars: 8 past max_points_per_pillar
     cases = {"over capacity": (full, np.ones(len(full), bool)), "a tenth": (sparse, np.ones(len(sparse), bool)),
+             "crowded pillars": (crowded, np.ones(len(crowded), bool)),
              "all masked": (sparse, np.zeros(len(sparse), bool)), "no points": (sparse[:0], np.ones(0, bool))}
     for label, (pts, mask) in cases.items():
         got = sess.run(None, {"points": pts, "mask": mask})
@@ -43,3 +45,4 @@ def test_graph_matches_torch_at_every_occupancy(name, tmp_path):
         over = sess.run(None, {"points": full, "mask": np.ones(len(full), bool)})[3]
         # 200 pillars past the capacity are dropped, and their 8 points each with them
         assert over[1] == 600 - GRID.max_pillars and over[0] == 8 * (600 - GRID.max_pillars)
+        assert sess.run(None, {"points": crowded, "mask": np.ones(len(crowded), bool)})[3].tolist() == [40 * 8, 0]

@@ -104,6 +104,7 @@ def test_pillar_table_lays_points_out_by_cell_and_input_order():
     # 60 points in about 39 cells of an 8 x 8 patch: crowded cells (points past 3 dropped), cells
     # past the 30th dropped, one masked point and one off the grid
     ij = rng.integers(0, 8, (60, 2))
+    ij[[4, 9, 20, 33, 50]] = 0  # five more points in the first cell, the first pillar
     xyz = np.column_stack([x0 + (ij[:, 0] + 0.5) * grid.pillar_size_m, y0 + (ij[:, 1] + 0.5) * grid.pillar_size_m,
                            rng.uniform(-1, 1, 60)]).astype(np.float32)
     xyz[7, 0] = -50.0
@@ -114,7 +115,10 @@ def test_pillar_table_lays_points_out_by_cell_and_input_order():
     nx = grid.shape()[1]
     cells = np.where(mask & (xyz[:, 0] > x0), ij[:, 1] * nx + ij[:, 0], -1)
     expected = _reference_table(cells, values, 30, 3)
-    assert len(set(cells.tolist())) > 31 and expected.shape[0] == 30 and (expected[..., 0] > 0).sum() < 60 - 2  # some points are dropped
+    # both capacities overflow: more than 30 occupied cells, and kept pillars with more than 3 points
+    occupied = sorted(set(cells[cells >= 0].tolist()))
+    assert len(occupied) > 30 and max((cells == c).sum() for c in occupied[:30]) > 3
+    assert int(table.dropped_points) == (cells >= 0).sum() - (expected[..., 0] > 0).sum() > 0
     got = table.gather(torch.as_tensor(values)).numpy()
     np.testing.assert_array_equal(got, expected)
     np.testing.assert_array_equal(table.mask.numpy(), expected[..., 0] > 0)
