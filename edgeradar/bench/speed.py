@@ -161,8 +161,8 @@ def bench_points(repeat: int = 7, seed: int = 0, exporter: str = "dynamo", sizes
 
 
 OCCUPANCY = (0.1, 0.25, 0.5, 1.0)  # shares of max_pillars occupied in bench_detectors' frames
-# a frame with one occupied pillar: what every frame pays whatever it holds (a model's dense BEV
-# backbone and head, fixed overheads); the rest of a frame's time is the part that follows the frame
+# a frame with one occupied pillar: what every frame pays whatever it holds (it includes a model's
+# dense BEV backbone and head and the grid-sized steps); the rest of a frame's time follows the frame
 FLOOR_PILLARS = 1
 POINTS_PER_PILLAR = 8              # about what P3DP leaves per occupied pillar on a full-size frame (7.9 measured)
 
@@ -201,11 +201,13 @@ def bench_detectors(repeat: int = 5, seed: int = 0, models=None, occupancy=OCCUP
     each, on the point features (x, y, z, v_r, rcs, rho, dt: every model reads them). Weights are
     the untrained initial ones (latency does not depend on their values). ``memory_pass_ms``: one
     ``np.sum`` over a full-size K-Radar tensor, in the same run, the yardstick of the real-time
-    targets. ``floor_ms``: the graph on a frame with :data:`FLOOR_PILLARS` occupied pillar, the
-    cost every frame pays (dense backbone and head); ``above_floor_at_<lo>_vs_<hi>_pillars`` is the
-    time above it at the lowest occupancy over the time above it at the highest, the share of
-    the frame-dependent cost a sparse frame still pays (null where timing noise puts the highest
-    occupancy at the floor).
+    targets. ``floor_ms``: the whole graph on a frame with :data:`FLOOR_PILLARS` occupied pillar,
+    the cost every frame pays (it includes any dense backbone and head, and the grid-sized steps
+    of the pillarization: occupancy, cumulative sum, canvas); ``floor_share_at_<lo>_pillars``: the
+    floor over the time at the lowest occupancy; ``above_floor_at_<lo>_vs_<hi>_pillars``: the time
+    above the floor at the lowest occupancy over the time above it at the highest, the share of
+    the frame-dependent cost a sparse frame still pays (slightly negative where timing noise puts
+    the lowest occupancy under the floor; null where it puts the highest at or under it).
     """
     from edgeradar.export import export_module, onnx_session
 
@@ -218,7 +220,8 @@ def bench_detectors(repeat: int = 5, seed: int = 0, models=None, occupancy=OCCUP
     for name in names:
         MODELS.get(name)  # an unknown name is refused before anything is exported
     counts = [max(1, int(round(share * grid.max_pillars))) for share in occupancy]
-    frames = {n: occupied_frame(grid, PAPER_ROI, n, POINT_FEATURES, seed) for n in {FLOOR_PILLARS, *counts}}
+    # ascending occupancy, so each round runs the frames in one fixed order (a set's order is not one)
+    frames = {n: occupied_frame(grid, PAPER_ROI, n, POINT_FEATURES, seed) for n in sorted({FLOOR_PILLARS, *counts})}
     full = frames[max(counts)]
     tensor = np.random.default_rng(seed).exponential(1.0, kradar_axes().shape).astype(np.float32)
     contenders = {"memory_pass": lambda: np.sum(tensor)}
@@ -238,10 +241,10 @@ def bench_detectors(repeat: int = 5, seed: int = 0, models=None, occupancy=OCCUP
                 with torch.inference_mode():
                     model(x, mask)
 
-            contenders[f"{name}/torch"] = torch_run
             for n, pts in frames.items():
                 feeds = {"points": pts, "mask": np.ones(len(pts), dtype=bool)}
                 contenders[f"{name}/onnx/{n}"] = lambda s=sess, f=feeds: s.run(None, f)
+            contenders[f"{name}/torch"] = torch_run   # after its graphs: OpenMP may keep torch's workers spinning
         timings = _interleaved(contenders, repeat, warmup=1)
     mem = timings["memory_pass"]["median_ms"]
     out = {"benchmark": "speed", "only": "detectors", "repeat": repeat, "machine": machine_info(),
