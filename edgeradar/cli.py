@@ -650,6 +650,9 @@ def export_cmd(
                                                "dataset the checkpoint records)."),
     calibration_frames: Optional[int] = typer.Option(None, "--calibration-frames", help="--precision int8: "
                                                      "frames to calibrate on, evenly spread (default 32)."),
+    calibration_method: Optional[str] = typer.Option(None, "--calibration-method", help="--precision int8: "
+                                                     "activation ranges from the frames' minmax (default) or "
+                                                     "percentile (0.001-99.999 %, clips rare outliers)."),
     cache: Optional[Path] = typer.Option(None, "--cache", help="--precision int8: folder for the cached "
                                          "preprocessing of the calibration frames (as edgeradar train; "
                                          "default: ~/.cache/edgeradar or $EDGERADAR_CACHE)."),
@@ -664,7 +667,8 @@ def export_cmd(
     out = check_output(out or checkpoint.with_name(checkpoint.stem + "_bundle"), force, [checkpoint])
     manifest = export_bundle(checkpoint, out, opset=opset, fp16=fp16, force=force, max_points=max_points,
                              reference_frames=reference_frames, precision=precision, calibration=calibration,
-                             calibration_frame_count=calibration_frames, cache_dir=cache,
+                             calibration_frame_count=calibration_frames, calibration_method=calibration_method,
+                             cache_dir=cache,
                              calib_default=calib_default)
     p = manifest["parity"]
     if as_json:

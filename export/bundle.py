@@ -53,7 +53,7 @@ from .calibration import DEFAULT_CALIBRATION_FRAMES, calibration_frames
 from .fp16 import FP16_TOLERANCE, fp16_weights
 from .onnx_export import DEFAULT_OPSET, PREFERRED_EXPORTER, ExportError, ParityError, export_module
 from .parity import BOX_ATOL, check_parity, parity_frames
-from .precision import PRECISION_METHODS, Precision
+from .precision import CALIBRATION_METHODS, DEFAULT_CALIBRATION_METHOD, PRECISION_METHODS, Calibration, Precision
 from .reference import REFERENCE_SEED, default_reference_frames, onnx_detector, point_reference, tensor_reference
 
 
@@ -129,23 +129,29 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
                   force: bool = False, max_points: int = DEFAULT_MAX_POINTS, exporters: dict | None = None,
                   parity_seeds: tuple[int, ...] = (0, 1, 2), reference_frames: int | None = None,
                   precision: str = DEFAULT_PRECISION, calibration: str | Path | None = None,
-                  calibration_frame_count: int | None = None, cache_dir=None, calib_default: bool = False) -> dict:
+                  calibration_frame_count: int | None = None, calibration_method: str | None = None, cache_dir=None,
+                  calib_default: bool = False) -> dict:
     """Write the bundle of ``checkpoint`` to ``out``; returns the manifest (parity included).
 
     ``reference_frames``: input frames stored with the torch side's boxes for
     ``edgeradar-runtime check`` (``None``: 6 for point bundles, 0 for tensor bundles).
     ``precision``: the detector graph's (:mod:`.precision`); ``int8`` calibrates on
     ``calibration_frame_count`` frames of ``calibration`` (default: the checkpoint's training
-    dataset; :mod:`.calibration`, preprocessed through ``cache_dir`` as ``edgeradar train``).
+    dataset; :mod:`.calibration`, preprocessed through ``cache_dir`` as ``edgeradar train``),
+    ranges by ``calibration_method`` (:data:`.precision.CALIBRATION_METHODS`, default min-max).
     """
     prec = PRECISION_METHODS.get(precision)
     if fp16 and prec.name != DEFAULT_PRECISION:
         raise ExportError(f"export: --fp16-weights (float16 weights, float32 compute) and --precision {prec.name} exclude "
                           f"each other")
-    if not prec.needs_calibration and (calibration is not None or calibration_frame_count is not None):
-        raise ExportError(f"export: --calibration / --calibration-frames apply to --precision "
+    if not prec.needs_calibration and (calibration is not None or calibration_frame_count is not None
+                                       or calibration_method is not None):
+        raise ExportError(f"export: --calibration / --calibration-frames / --calibration-method apply to --precision "
                           f"{' / '.join(n for n in PRECISION_METHODS if PRECISION_METHODS.get(n).needs_calibration)}, "
                           f"not {prec.name}")
+    if calibration_method is not None and calibration_method not in CALIBRATION_METHODS:
+        raise ExportError(f"export: unknown --calibration-method {calibration_method!r}; expected one of "
+                          f"{', '.join(CALIBRATION_METHODS)}")
     out = check_output(out, force, [checkpoint])  # before anything is read
     ckpt = load_checkpoint(checkpoint)
     if not 7 <= opset <= 25:
@@ -161,7 +167,8 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
     calib, calib_record = None, None
     if prec.needs_calibration:  # before any graph is written: a missing folder fails fast
         count = DEFAULT_CALIBRATION_FRAMES if calibration_frame_count is None else calibration_frame_count
-        calib, calib_record = calibration_frames(ckpt, calibration, count, cache_dir, calib_default)
+        frames, calib_record = calibration_frames(ckpt, calibration, count, cache_dir, calib_default)
+        calib = Calibration(frames, calibration_method or DEFAULT_CALIBRATION_METHOD)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = make_temporary_dir(out)
     try:

@@ -18,7 +18,8 @@ follows them.
   scatters that add (onnxruntime's CPU kernels refuse float16 there).
 - ``int8``: onnxruntime's static quantization (``onnxruntime.quantization.quantize_static``)
   in the QDQ format: int8 weights per output channel, uint8 activations with ranges
-  calibrated (min-max) on detector inputs of training frames (:mod:`.calibration`), for the
+  calibrated on detector inputs of training frames (:mod:`.calibration`; min-max, or
+  ``--calibration-method percentile``: :data:`CALIBRATION_METHODS`), for the
   convolutions (:data:`INT8_OPS`) except the head's output layers (:func:`output_layers`, the
   convolutions that write the score, box and direction maps, kept float32: on the
   simulator's PointPillars + MF-KDE quantizing them too cost 3.6 BEV AP points, keeping them
@@ -50,6 +51,11 @@ WEIGHTED_OPS = ("Conv", "ConvTranspose", "Gemm", "MatMul")
 # QuantizeLinear / DequantizeLinear around small per-point matrices cost more than the
 # integer products save); convolutions alone: 0.91x (docs/export.md#precision).
 INT8_OPS = ("Conv", "ConvTranspose")
+# --calibration-method: how int8 activation ranges come from the calibration frames (onnxruntime's
+# CalibrationMethod names). minmax: each tensor's observed range; percentile: its 0.001-99.999 %
+# histogram range (onnxruntime's default), which clips rare outliers that stretch a min-max range
+CALIBRATION_METHODS = {"minmax": "MinMax", "percentile": "Percentile"}
+DEFAULT_CALIBRATION_METHOD = "minmax"
 QUANTIZED_OPS = ("QuantizeLinear", "DequantizeLinear", "QLinearConv", "QLinearMatMul", "ConvInteger",
                  "MatMulInteger", "DynamicQuantizeLinear")
 
@@ -75,11 +81,19 @@ class LowerPrecisionBounds:
 
 
 @dataclasses.dataclass(frozen=True)
+class Calibration:
+    """What int8 calibrates on: detector inputs (``(N, C)`` float32 points) and a :data:`CALIBRATION_METHODS` name."""
+
+    frames: list
+    method: str = DEFAULT_CALIBRATION_METHOD
+
+
+@dataclasses.dataclass(frozen=True)
 class Precision:
     """One ``--precision``: how the detector graph is rewritten and what its parity check requires."""
 
     name: str
-    convert: Callable[[Path, list | None], dict] | None   # rewrites model.onnx in place; returns the details
+    convert: Callable[[Path, Calibration | None], dict] | None  # rewrites model.onnx in place; returns the details
     needs_calibration: bool
     bounds: LowerPrecisionBounds | None                  # None: float32 parity tolerances
     description: str
@@ -143,7 +157,7 @@ def _cast_to(node: onnx.NodeProto) -> int:
     return next(a.i for a in node.attribute if a.name == "to")
 
 
-def to_fp16(model_path: Path, calibration: list | None = None) -> dict:
+def to_fp16(model_path: Path, calibration: Calibration | None = None) -> dict:
     from onnxruntime.transformers.float16 import DEFAULT_OP_BLOCK_LIST, convert_float_to_float16
     from onnxruntime.transformers.onnx_model import OnnxModel
 
@@ -199,23 +213,24 @@ def output_layers(graph: onnx.GraphProto) -> list[str]:
     return [n.name for n in graph.node if n.op_type in WEIGHTED_OPS and any(reaches_output(o) for o in n.output)]
 
 
-def to_int8(model_path: Path, calibration: list | None = None) -> dict:
+def to_int8(model_path: Path, calibration: Calibration | None = None) -> dict:
     from onnxruntime.quantization import CalibrationMethod, QuantFormat, QuantType, quantize_static
 
-    if not calibration:
+    if calibration is None or not calibration.frames:
         raise ValueError("int8 quantization needs calibration frames")
+    method = CALIBRATION_METHODS[calibration.method]
     out = model_path.with_name(model_path.stem + ".int8.onnx")
     keep_float = output_layers(onnx.load(str(model_path), load_external_data=False).graph)
     with _quiet_quantizer():
-        quantize_static(str(model_path), str(out), _calibration_reader(calibration), quant_format=QuantFormat.QDQ,
-                        op_types_to_quantize=list(INT8_OPS), per_channel=True,
+        quantize_static(str(model_path), str(out), _calibration_reader(calibration.frames),
+                        quant_format=QuantFormat.QDQ, op_types_to_quantize=list(INT8_OPS), per_channel=True,
                         activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        calibrate_method=CalibrationMethod.MinMax, nodes_to_exclude=keep_float)
+                        calibrate_method=getattr(CalibrationMethod, method), nodes_to_exclude=keep_float)
     out.replace(model_path)
     ops = [n.op_type for n in onnx.load(str(model_path), load_external_data=False).graph.node]
     return {"quantizer": "onnxruntime.quantization.quantize_static", "format": "QDQ",
             "weights": "int8, per output channel", "activations": "uint8, per tensor",
-            "calibration_method": "MinMax", "op_types": list(INT8_OPS), "float32_nodes": keep_float,
+            "calibration_method": method, "op_types": list(INT8_OPS), "float32_nodes": keep_float,
             "quantize_nodes": ops.count("QuantizeLinear")}
 
 

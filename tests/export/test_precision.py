@@ -28,8 +28,12 @@ def test_unknown_precision_is_one_error_line(tmp_path):
 
 
 @pytest.mark.parametrize("args, needle", [
-    (("--calibration", "somewhere"), "--calibration / --calibration-frames apply to --precision int8, not fp32"),
+    (("--calibration", "somewhere"),
+     "--calibration / --calibration-frames / --calibration-method apply to --precision int8, not fp32"),
     (("--precision", "fp16", "--calibration-frames", "8"), "apply to --precision int8, not fp16"),
+    (("--calibration-method", "percentile"), "apply to --precision int8, not fp32"),
+    (("--precision", "int8", "--calibration-method", "entropy"),
+     "unknown --calibration-method 'entropy'; expected one of minmax, percentile"),
     (("--precision", "int8", "--fp16-weights"), "--fp16-weights (float16 weights, float32 compute) and --precision int8"),
 ])
 def test_options_of_another_precision_are_refused(tmp_path, args, needle):
@@ -145,6 +149,30 @@ def test_int8_manifest_records_precision_and_calibration(int8_bundle, runtime_po
     assert all(d["allclose"] for d in m["parity"]["preprocess"].values())  # preprocessing stays exact
     meta = {e.key: e.value for e in onnx.load(str(int8_bundle / "model.onnx")).metadata_props}
     assert meta["precision"] == "int8"  # a bare model.onnx says what it is
+
+
+@pytest.mark.slow
+def _activation_scales(model_path) -> dict:
+    """QuantizeLinear scale of each quantized activation (by the tensor it quantizes)."""
+    g = onnx.load(str(model_path)).graph
+    inits = {i.name: onnx.numpy_helper.to_array(i) for i in g.initializer}
+    return {n.input[0]: float(inits[n.input[1]]) for n in g.node
+            if n.op_type == "QuantizeLinear" and n.input[0] not in inits and inits[n.input[1]].size == 1}
+
+
+def test_percentile_calibration_is_recorded_and_passes_the_int8_check(int8_bundle, runtime_point_bundle, tmp_path):
+    from edgeradar.export.bundle import export_bundle
+
+    out = tmp_path / "bundle"
+    m = export_bundle(runtime_point_bundle.parent / "checkpoint.pt", out, precision="int8", calibration_frame_count=4,
+                      calibration_method="percentile", cache_dir=tmp_path / "cache")
+    assert m["precision"]["details"]["calibration_method"] == "Percentile"
+    lower = m["parity"]["lower_precision"]
+    assert m["parity"]["ok"] and lower["ok"] and lower["boxes_torch"] > 0
+    # the same frames, the same tensors quantized, other ranges: percentile clips what min-max keeps
+    pct, minmax = _activation_scales(out / "model.onnx"), _activation_scales(int8_bundle / "model.onnx")
+    assert pct and pct.keys() == minmax.keys()
+    assert all(pct[k] <= minmax[k] * (1 + 1e-6) for k in pct) and any(pct[k] < 0.99 * minmax[k] for k in pct)
 
 
 @pytest.mark.slow
