@@ -36,6 +36,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import logging
+import sys
 from pathlib import Path
 from typing import Callable
 
@@ -101,12 +102,15 @@ class Precision:
 
 @contextlib.contextmanager
 def _quiet_quantizer():
-    """onnxruntime's quantizer logs advice on the root logger ('consider pre-processing'); errors still raise."""
+    """onnxruntime's quantizer logs advice on the root logger ('consider pre-processing') and its histogram
+    calibrators print their progress to stdout, where it would break ``--json``: the advice is dropped and the
+    progress goes to stderr; errors still raise."""
     root = logging.getLogger()
     level = root.level
     root.setLevel(logging.ERROR)
     try:
-        yield
+        with contextlib.redirect_stdout(sys.stderr):
+            yield
     finally:
         root.setLevel(level)
 

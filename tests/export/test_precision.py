@@ -160,12 +160,16 @@ def _activation_scales(model_path) -> dict:
             if n.op_type == "QuantizeLinear" and n.input[0] not in inits and inits[n.input[1]].size == 1}
 
 
-def test_percentile_calibration_is_recorded_and_passes_the_int8_check(int8_bundle, runtime_point_bundle, tmp_path):
+def test_percentile_calibration_is_recorded_and_passes_the_int8_check(int8_bundle, runtime_point_bundle, tmp_path,
+                                                                     capsys):
     from edgeradar.export.bundle import export_bundle
 
     out = tmp_path / "bundle"
+    capsys.readouterr()
     m = export_bundle(runtime_point_bundle.parent / "checkpoint.pt", out, precision="int8", calibration_frame_count=4,
                       calibration_method="percentile", cache_dir=tmp_path / "cache")
+    # onnxruntime's histogram calibrator prints its progress: never to stdout, which --json owns
+    assert capsys.readouterr().out == ""
     assert m["precision"]["details"]["calibration_method"] == "Percentile"
     lower = m["parity"]["lower_precision"]
     assert m["parity"]["ok"] and lower["ok"] and lower["boxes_torch"] > 0
