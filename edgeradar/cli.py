@@ -18,7 +18,9 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from edgeradar_runtime.bundle_format import DEFAULT_PRECISION, PRECISIONS  # numpy only: no torch at startup
+from edgeradar_runtime.bundle_format import (  # numpy only: no torch at startup
+    CALIBRATION_METHODS, DEFAULT_CALIBRATION_METHOD, DEFAULT_PRECISION, PRECISIONS,
+)
 
 from ._io import check_output, strict_json
 from ._progress import progress_bar
@@ -651,8 +653,10 @@ def export_cmd(
     calibration_frames: Optional[int] = typer.Option(None, "--calibration-frames", help="--precision int8: "
                                                      "frames to calibrate on, evenly spread (default 32)."),
     calibration_method: Optional[str] = typer.Option(None, "--calibration-method", help="--precision int8: "
-                                                     "activation ranges from the frames' minmax (default) or "
-                                                     "percentile (0.001-99.999 %, clips rare outliers)."),
+                                                     "activation ranges from the frames: "
+                                                     + " | ".join(CALIBRATION_METHODS) + f" (default "
+                                                     f"{DEFAULT_CALIBRATION_METHOD}; percentile clips rare "
+                                                     "outliers, docs/export.md#precision)."),
     cache: Optional[Path] = typer.Option(None, "--cache", help="--precision int8: folder for the cached "
                                          "preprocessing of the calibration frames (as edgeradar train; "
                                          "default: ~/.cache/edgeradar or $EDGERADAR_CACHE)."),

@@ -45,7 +45,8 @@ from edgeradar.train.checkpoint import load_checkpoint, model_from_checkpoint
 from edgeradar_runtime.bundle_format import (
     DEFAULT_MAX_POINTS, FORMAT_NAME, FORMAT_VERSION, MANIFEST, MODEL_GRAPH, MODEL_INPUTS, MODEL_OUTPUTS,
     POINT_INPUT_COLUMNS, POINT_INPUTS, POINT_OUTPUTS, PREPROCESS_GRAPH, TENSOR_INPUT, TENSOR_OUTPUTS,
-    DEFAULT_PRECISION, box_coding_entry, file_entry, precision_entry,
+    CALIBRATION_METHODS, DEFAULT_CALIBRATION_METHOD, DEFAULT_PRECISION, box_coding_entry, file_entry,
+    precision_entry,
 )
 from edgeradar_runtime import write_reference
 
@@ -53,7 +54,7 @@ from .calibration import DEFAULT_CALIBRATION_FRAMES, calibration_frames
 from .fp16 import FP16_TOLERANCE, fp16_weights
 from .onnx_export import DEFAULT_OPSET, PREFERRED_EXPORTER, ExportError, ParityError, export_module
 from .parity import BOX_ATOL, check_parity, parity_frames
-from .precision import CALIBRATION_METHODS, DEFAULT_CALIBRATION_METHOD, PRECISION_METHODS, Calibration, Precision
+from .precision import PRECISION_METHODS, Calibration, Precision
 from .reference import REFERENCE_SEED, default_reference_frames, onnx_detector, point_reference, tensor_reference
 
 
@@ -138,7 +139,7 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
     ``precision``: the detector graph's (:mod:`.precision`); ``int8`` calibrates on
     ``calibration_frame_count`` frames of ``calibration`` (default: the checkpoint's training
     dataset; :mod:`.calibration`, preprocessed through ``cache_dir`` as ``edgeradar train``),
-    ranges by ``calibration_method`` (:data:`.precision.CALIBRATION_METHODS`, default min-max).
+    ranges by ``calibration_method`` (``bundle_format.CALIBRATION_METHODS``, default min-max).
     """
     prec = PRECISION_METHODS.get(precision)
     if fp16 and prec.name != DEFAULT_PRECISION:

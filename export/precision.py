@@ -44,7 +44,7 @@ import numpy as np
 import onnx
 
 from edgeradar.registry import Registry
-from edgeradar_runtime.bundle_format import MODEL_INPUTS
+from edgeradar_runtime.bundle_format import CALIBRATION_METHODS, MODEL_INPUTS
 
 WEIGHTED_OPS = ("Conv", "ConvTranspose", "Gemm", "MatMul")
 # int8: the convolutions only. Quantizing the linear maps and attention products too made the
@@ -52,11 +52,16 @@ WEIGHTED_OPS = ("Conv", "ConvTranspose", "Gemm", "MatMul")
 # QuantizeLinear / DequantizeLinear around small per-point matrices cost more than the
 # integer products save); convolutions alone: 0.91x (docs/export.md#precision).
 INT8_OPS = ("Conv", "ConvTranspose")
-# --calibration-method: how int8 activation ranges come from the calibration frames (onnxruntime's
-# CalibrationMethod names). minmax: each tensor's observed range; percentile: its 0.001-99.999 %
-# histogram range (onnxruntime's default), which clips rare outliers that stretch a min-max range
-CALIBRATION_METHODS = {"minmax": "MinMax", "percentile": "Percentile"}
-DEFAULT_CALIBRATION_METHOD = "minmax"
+# --calibration-method (names: bundle_format.CALIBRATION_METHODS) -> onnxruntime's CalibrationMethod and the
+# options passed with it, set here rather than left to onnxruntime's defaults. minmax: each tensor's observed
+# range. percentile: +-the PERCENTILE-th percentile of |x| over a histogram of the frames, within the observed
+# range (for the non-negative activations after a ReLU: [0, that percentile]); rare outliers no longer
+# stretch the range
+PERCENTILE = 99.999
+ONNXRUNTIME_CALIBRATION = {
+    "minmax": ("MinMax", {}),
+    "percentile": ("Percentile", {"CalibPercentile": PERCENTILE, "CalibTensorRangeSymmetric": True}),
+}
 QUANTIZED_OPS = ("QuantizeLinear", "DequantizeLinear", "QLinearConv", "QLinearMatMul", "ConvInteger",
                  "MatMulInteger", "DynamicQuantizeLinear")
 
@@ -86,7 +91,11 @@ class Calibration:
     """What int8 calibrates on: detector inputs (``(N, C)`` float32 points) and a :data:`CALIBRATION_METHODS` name."""
 
     frames: list
-    method: str = DEFAULT_CALIBRATION_METHOD
+    method: str
+
+    def __post_init__(self):
+        if self.method not in CALIBRATION_METHODS:
+            raise ValueError(f"calibration method {self.method!r}; expected one of {', '.join(CALIBRATION_METHODS)}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,7 +113,8 @@ class Precision:
 def _quiet_quantizer():
     """onnxruntime's quantizer logs advice on the root logger ('consider pre-processing') and its histogram
     calibrators print their progress to stdout, where it would break ``--json``: the advice is dropped and the
-    progress goes to stderr; errors still raise."""
+    progress goes to stderr; errors still raise. Both are process-wide while it runs (``sys.stdout`` and the
+    root logger's level): another thread's prints go to stderr meanwhile."""
     root = logging.getLogger()
     level = root.level
     root.setLevel(logging.ERROR)
@@ -222,19 +232,22 @@ def to_int8(model_path: Path, calibration: Calibration | None = None) -> dict:
 
     if calibration is None or not calibration.frames:
         raise ValueError("int8 quantization needs calibration frames")
-    method = CALIBRATION_METHODS[calibration.method]
+    method, options = ONNXRUNTIME_CALIBRATION[calibration.method]
     out = model_path.with_name(model_path.stem + ".int8.onnx")
     keep_float = output_layers(onnx.load(str(model_path), load_external_data=False).graph)
     with _quiet_quantizer():
         quantize_static(str(model_path), str(out), _calibration_reader(calibration.frames),
                         quant_format=QuantFormat.QDQ, op_types_to_quantize=list(INT8_OPS), per_channel=True,
                         activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                        calibrate_method=getattr(CalibrationMethod, method), nodes_to_exclude=keep_float)
+                        calibrate_method=getattr(CalibrationMethod, method), nodes_to_exclude=keep_float,
+                        extra_options=options)
     out.replace(model_path)
     ops = [n.op_type for n in onnx.load(str(model_path), load_external_data=False).graph.node]
     return {"quantizer": "onnxruntime.quantization.quantize_static", "format": "QDQ",
             "weights": "int8, per output channel", "activations": "uint8, per tensor",
-            "calibration_method": method, "op_types": list(INT8_OPS), "float32_nodes": keep_float,
+            "calibration_method": calibration.method,
+            "onnxruntime_calibration": {"method": method, **{k: v for k, v in options.items()}},
+            "op_types": list(INT8_OPS), "float32_nodes": keep_float,
             "quantize_nodes": ops.count("QuantizeLinear")}
 
 

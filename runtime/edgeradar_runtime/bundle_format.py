@@ -65,6 +65,10 @@ DEFAULT_MAX_POINTS = 1024          # points per frame a point graph holds (an AR
 # A bundle written before the entry existed computes in float32 (``--fp16-weights`` stored weights only).
 PRECISIONS = ("fp32", "fp16", "int8")
 DEFAULT_PRECISION = "fp32"
+# int8's activation ranges from the calibration frames (export --calibration-method; the manifest's
+# precision.details.calibration_method): each tensor's observed min-max, or a percentile range
+CALIBRATION_METHODS = ("minmax", "percentile")
+DEFAULT_CALIBRATION_METHOD = "minmax"
 
 BOX_COLUMNS = ("x", "y", "z", "l", "w", "h", "yaw")
 BOX_CODE = ("tx", "ty", "tz", "tl", "tw", "th", "tyaw", "vx", "vy")

@@ -40,6 +40,15 @@ def test_options_of_another_precision_are_refused(tmp_path, args, needle):
     assert_one_error_line(run_cli("export", tmp_path / "model.pt", *args), needle)
 
 
+def test_calibration_method_names_are_checked():
+    from edgeradar.export.precision import ONNXRUNTIME_CALIBRATION, Calibration
+    from edgeradar_runtime.bundle_format import CALIBRATION_METHODS
+
+    assert tuple(ONNXRUNTIME_CALIBRATION) == CALIBRATION_METHODS  # every name maps to onnxruntime's
+    with pytest.raises(ValueError, match="calibration method 'entropy'; expected one of minmax, percentile"):
+        Calibration([], "entropy")
+
+
 def test_calibration_folder_missing_names_the_path(tmp_path):
     recorded = {"training": {"dataset": str(tmp_path / "gone")}}
     with pytest.raises(ExportError, match=r"calibration folder \(the checkpoint's training dataset\) .*gone not found"):
@@ -138,7 +147,8 @@ def test_int8_manifest_records_precision_and_calibration(int8_bundle, runtime_po
     m = json.loads((int8_bundle / "manifest.json").read_text())
     p = m["precision"]
     assert p["name"] == "int8" and p["graphs"] == {"preprocess.onnx": "fp32", "model.onnx": "int8"}
-    assert p["details"]["format"] == "QDQ" and p["details"]["calibration_method"] == "MinMax"
+    assert p["details"]["format"] == "QDQ" and p["details"]["calibration_method"] == "minmax"
+    assert p["details"]["onnxruntime_calibration"] == {"method": "MinMax"}
     trained_on = load_checkpoint(runtime_point_bundle.parent / "checkpoint.pt")["training"]["dataset"]
     assert p["calibration"]["dataset"] == trained_on
     assert p["calibration"]["frames"] == p["calibration"]["frames_requested"] == 4
@@ -151,7 +161,6 @@ def test_int8_manifest_records_precision_and_calibration(int8_bundle, runtime_po
     assert meta["precision"] == "int8"  # a bare model.onnx says what it is
 
 
-@pytest.mark.slow
 def _activation_scales(model_path) -> dict:
     """QuantizeLinear scale of each quantized activation (by the tensor it quantizes)."""
     g = onnx.load(str(model_path)).graph
@@ -160,6 +169,7 @@ def _activation_scales(model_path) -> dict:
             if n.op_type == "QuantizeLinear" and n.input[0] not in inits and inits[n.input[1]].size == 1}
 
 
+@pytest.mark.slow
 def test_percentile_calibration_is_recorded_and_passes_the_int8_check(int8_bundle, runtime_point_bundle, tmp_path,
                                                                      capsys):
     from edgeradar.export.bundle import export_bundle
@@ -168,9 +178,13 @@ def test_percentile_calibration_is_recorded_and_passes_the_int8_check(int8_bundl
     capsys.readouterr()
     m = export_bundle(runtime_point_bundle.parent / "checkpoint.pt", out, precision="int8", calibration_frame_count=4,
                       calibration_method="percentile", cache_dir=tmp_path / "cache")
-    # onnxruntime's histogram calibrator prints its progress: never to stdout, which --json owns
-    assert capsys.readouterr().out == ""
-    assert m["precision"]["details"]["calibration_method"] == "Percentile"
+    # onnxruntime's histogram calibrator prints its progress: to stderr, never to stdout, which --json owns
+    printed = capsys.readouterr()
+    assert printed.out == "" and "histogram" in printed.err
+    details = m["precision"]["details"]
+    assert details["calibration_method"] == "percentile"
+    assert details["onnxruntime_calibration"] == {"method": "Percentile", "CalibPercentile": 99.999,
+                                                  "CalibTensorRangeSymmetric": True}
     lower = m["parity"]["lower_precision"]
     assert m["parity"]["ok"] and lower["ok"] and lower["boxes_torch"] > 0
     # the same frames, the same tensors quantized, other ranges: percentile clips what min-max keeps
