@@ -798,9 +798,9 @@ def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int
         _fail(f"experiment: --seeds must be >= 1, got {n_seeds}")
     cells = len(table_rows(table, models, preprocess)) * n_seeds
     if figures is not None:  # refused before the run, by the figures' own rule
-        from .figures.experiment import refuse_non_empty
+        from .figures.experiment import check_figures_folder
 
-        refuse_non_empty(check_output(figures, True, [out, data], flag="--figures"), force, flag="--figures")
+        check_figures_folder(figures, force, [out, data], flag="--figures")
     with progress_bar(f"experiment {table}", cells, enabled=not as_json) as adv:
         result = run_experiment(table, out, seeds=range(n_seeds), sizes=(QUICK_SIZES if quick else FULL_SIZES)[table],
                                 data=data, models=models, preprocess=preprocess, progress=adv,

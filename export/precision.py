@@ -44,7 +44,7 @@ import numpy as np
 import onnx
 
 from edgeradar.registry import Registry
-from edgeradar_runtime.bundle_format import CALIBRATION_METHODS, MODEL_INPUTS
+from edgeradar_runtime.bundle_format import MODEL_INPUTS
 
 WEIGHTED_OPS = ("Conv", "ConvTranspose", "Gemm", "MatMul")
 # int8: the convolutions only. Quantizing the linear maps and attention products too made the
@@ -62,8 +62,6 @@ ONNXRUNTIME_CALIBRATION = {
     "minmax": ("MinMax", {}),
     "percentile": ("Percentile", {"CalibPercentile": PERCENTILE, "CalibTensorRangeSymmetric": True}),
 }
-QUANTIZED_OPS = ("QuantizeLinear", "DequantizeLinear", "QLinearConv", "QLinearMatMul", "ConvInteger",
-                 "MatMulInteger", "DynamicQuantizeLinear")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -91,11 +89,7 @@ class Calibration:
     """What int8 calibrates on: detector inputs (``(N, C)`` float32 points) and a :data:`CALIBRATION_METHODS` name."""
 
     frames: list
-    method: str
-
-    def __post_init__(self):
-        if self.method not in CALIBRATION_METHODS:
-            raise ValueError(f"calibration method {self.method!r}; expected one of {', '.join(CALIBRATION_METHODS)}")
+    method: str  # checked by export_bundle before any work
 
 
 @dataclasses.dataclass(frozen=True)
@@ -246,7 +240,7 @@ def to_int8(model_path: Path, calibration: Calibration | None = None) -> dict:
     return {"quantizer": "onnxruntime.quantization.quantize_static", "format": "QDQ",
             "weights": "int8, per output channel", "activations": "uint8, per tensor",
             "calibration_method": calibration.method,
-            "onnxruntime_calibration": {"method": method, **{k: v for k, v in options.items()}},
+            "onnxruntime_calibration": {"method": method, **options},
             "op_types": list(INT8_OPS), "float32_nodes": keep_float,
             "quantize_nodes": ops.count("QuantizeLinear")}
 

@@ -73,12 +73,15 @@ def _point_figure(folder: Path, seed: int) -> Path:
                               scene.boxes, folder / FIGURE_FILES["point_density"])
 
 
-def refuse_non_empty(out_dir: Path, force: bool, flag: str = "--out") -> None:
-    """The figures folder's rule: a folder, and empty unless ``force`` (checked before any work)."""
+def check_figures_folder(out_dir: str | Path, force: bool, inputs=(), flag: str = "--out") -> Path:
+    """The figures folder's rule, checked before any work: not an input nor in one, writable (the
+    output rules), a folder, and empty unless ``force``."""
+    out_dir = check_output(out_dir, force=True, inputs=inputs, flag=flag)  # overlap, writability, leftovers
     if out_dir.exists() and not out_dir.is_dir():
         raise OutputError(f"{out_dir} exists and is not a folder; choose another {flag}")
     if out_dir.is_dir() and any(out_dir.iterdir()) and not force:
         raise OutputError(f"{out_dir} exists and is not empty; choose another {flag} or pass --force")
+    return out_dir
 
 
 def write_figures(out_dir: str | Path, result: dict | None = None, *, seed: int = 0, force: bool = False,
@@ -87,8 +90,7 @@ def write_figures(out_dir: str | Path, result: dict | None = None, *, seed: int 
 
     ``inputs``: files the caller read (a result file): the folder may not be, hold or lie in one, whatever ``force``.
     """
-    out_dir = check_output(out_dir, force=True, inputs=inputs)  # overlap with an input, writability, leftovers
-    refuse_non_empty(out_dir, force)
+    out_dir = check_figures_folder(out_dir, force, inputs)
     rows = check_result(result) if result is not None else None
     advance = progress or (lambda *a, **k: None)
     with atomic_dir(out_dir, force=True) as tmp:

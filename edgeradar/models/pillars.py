@@ -46,7 +46,6 @@ class PillarTable:
     """
 
     points: torch.Tensor          # (M, C) decorated point features (0 for dropped points)
-    kept: torch.Tensor            # (M,) bool: the point has a slot in the table
     source: torch.Tensor          # (P*N,) int64 point in each slot of the flat table (M: padding)
     mask: torch.Tensor            # (P, N) bool: the slot holds a point
     cell: torch.Tensor            # (P,) int64 BEV cell of each pillar, ascending
@@ -118,7 +117,7 @@ class Pillarizer(torch.nn.Module):
         decorated = torch.cat([feats, xyz - mean[slot], xyz - centre], dim=1) * w
         source = torch.full((p * self.n_max + m,), m, dtype=torch.int64).scatter(0, row, point)[:p * self.n_max]
         return PillarTable(
-            points=decorated, kept=kept, source=source,
+            points=decorated, source=source,
             mask=(source < m).reshape(p, self.n_max), cell=pillar_cell,
             dropped_points=(inside & ~kept).sum(),
             dropped_pillars=n_pillars - n_kept,

@@ -201,9 +201,8 @@ class SparseToBEV(nn.Module):
         column = (volume.coords[:, 0] * ny + volume.coords[:, 2]) * nx + volume.coords[:, 3]   # (V,)
         active = torch.nonzero(torch.zeros(cells, dtype=torch.bool).index_put(
             (column,), torch.ones_like(column, dtype=torch.bool)))[:, 0]                       # (A,) ascending
-        row = torch.zeros(cells, dtype=torch.int64).index_put((active,), torch.arange(active.shape[0]))
-        stacked = torch.zeros(active.shape[0], nz, c, dtype=volume.feats.dtype).index_put(
-            (row[column], volume.coords[:, 1]), volume.feats)                                  # (A, Z, C)
+        stacked = torch.zeros(active.shape[0] + 1, nz, c, dtype=volume.feats.dtype).index_put(
+            (row_table(active, cells)[column], volume.coords[:, 1]), volume.feats)[1:]          # (A, Z, C)
         kernel = self.conv.weight.reshape(c_out, c, nz).permute(2, 1, 0).reshape(nz * c, c_out)
         y = torch.relu(norm_sites(self.norm, stacked.reshape(-1, nz * c) @ kernel))            # (A, C_out)
         maps = torch.zeros(cells, c_out, dtype=y.dtype).index_put((active,), y)

@@ -13,9 +13,9 @@ from __future__ import annotations
 from typing import Any, Callable, Sequence
 
 from .mapping import engine_fields, map_ordered
-from .options import INLINE, ScaleOptions
+from .options import ScaleOptions
 
-ONE_PROCESS = {"engine": INLINE, "workers": 1}
+ONE_PROCESS = engine_fields({})  # where work ran when nothing reported otherwise
 
 
 def _cell_name(item: Any) -> str:

@@ -29,7 +29,7 @@ from edgeradar_runtime.bundle_format import check_postprocess
 
 from .. import __version__
 from .._io import atomic_path
-from ..errors import CheckpointError, EdgeRadarError
+from ..errors import CheckpointError
 from ..geometry import Roi
 from ..models import GridConfig, build_model
 from ..models.registry import MODELS
@@ -100,10 +100,16 @@ def load_checkpoint(path: str | Path) -> dict:
     if missing:
         raise CheckpointError(f"{path}: checkpoint lacks {', '.join(missing)}")
     _check_entry_types(ckpt, path)
-    name = ckpt["model"].get("name")
-    if name not in MODELS:
-        raise CheckpointError(f"{path}: unknown model {name!r}; known: {', '.join(MODELS.names())}")
+    _model_class(ckpt["model"], path)
     return ckpt
+
+
+def _model_class(model_entry: dict, where) -> type:
+    """The registered class of a checkpoint's model entry; an unknown name is a CheckpointError."""
+    name = model_entry.get("name")
+    if name not in MODELS:
+        raise CheckpointError(f"{where}: unknown model {name!r}; known: {', '.join(MODELS.names())}")
+    return MODELS.get(name)
 
 
 def _check_entry_types(ckpt: dict, path: Path) -> None:
@@ -130,10 +136,7 @@ def _check_entry_types(ckpt: dict, path: Path) -> None:
 
 def check_model_revision(model_entry: dict, where: str) -> None:
     """Refuse weights of another revision of the architecture (they would load, or half load, and mean nothing)."""
-    try:
-        cls = MODELS.get(model_entry.get("name"))
-    except EdgeRadarError as exc:
-        raise CheckpointError(f"{where}: {exc}") from None
+    cls = _model_class(model_entry, where)
     saved = model_entry.get("revision", 1)  # checkpoints from before revisions were recorded hold the first
     if saved != cls.revision:
         raise CheckpointError(f"{where}: model {model_entry['name']!r} is revision {saved}; this edgeradar builds "

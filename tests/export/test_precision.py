@@ -13,7 +13,11 @@ import pytest
 from edgeradar.export.calibration import calibration_folder, calibration_frames
 from edgeradar.export.onnx_export import ExportError, ParityError
 from edgeradar.export.parity import matched_boxes
-from edgeradar.export.precision import PRECISION_METHODS, QUANTIZED_OPS
+from edgeradar.export.precision import PRECISION_METHODS
+
+# onnxruntime's quantized op types: none may appear in a preprocessing graph
+QUANTIZED_OPS = ("QuantizeLinear", "DequantizeLinear", "QLinearConv", "QLinearMatMul", "ConvInteger",
+                 "MatMulInteger", "DynamicQuantizeLinear")
 from edgeradar_runtime import BundleError, Pipeline, check_bundle, clib
 from edgeradar_runtime.bundle_format import DEFAULT_PRECISION, PRECISIONS, bundle_precision, validate_manifest
 
@@ -40,13 +44,11 @@ def test_options_of_another_precision_are_refused(tmp_path, args, needle):
     assert_one_error_line(run_cli("export", tmp_path / "model.pt", *args), needle)
 
 
-def test_calibration_method_names_are_checked():
-    from edgeradar.export.precision import ONNXRUNTIME_CALIBRATION, Calibration
+def test_every_calibration_method_maps_to_onnxruntimes():
+    from edgeradar.export.precision import ONNXRUNTIME_CALIBRATION
     from edgeradar_runtime.bundle_format import CALIBRATION_METHODS
 
-    assert tuple(ONNXRUNTIME_CALIBRATION) == CALIBRATION_METHODS  # every name maps to onnxruntime's
-    with pytest.raises(ValueError, match="calibration method 'entropy'; expected one of minmax, percentile"):
-        Calibration([], "entropy")
+    assert tuple(ONNXRUNTIME_CALIBRATION) == CALIBRATION_METHODS
 
 
 def test_calibration_folder_missing_names_the_path(tmp_path):
@@ -197,7 +199,7 @@ def test_percentile_calibration_is_recorded_and_passes_the_int8_check(int8_bundl
 def test_int8_detector_holds_quantized_ops_and_onnxruntime_fuses_them(int8_bundle, tmp_path):
     graph = onnx.load(str(int8_bundle / "model.onnx")).graph
     ops = Counter(n.op_type for n in graph.node)
-    assert ops["QuantizeLinear"] > 0 and ops["DequantizeLinear"] > 0 and sum(ops[o] for o in QUANTIZED_OPS) > 0
+    assert ops["QuantizeLinear"] > 0 and ops["DequantizeLinear"] > 0
     keep_float = set(json.loads((int8_bundle / "manifest.json").read_text())["precision"]["details"]["float32_nodes"])
     producer = {o: n for n in graph.node for o in n.output}
     int8_weights = {i.name for i in graph.initializer if i.data_type == onnx.TensorProto.INT8}
