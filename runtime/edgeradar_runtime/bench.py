@@ -35,13 +35,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .bundle_format import read_manifest
+from .bundle_format import bundle_precision, read_manifest
 from .errors import RuntimeInputError
 from .native import c_pipeline_class, open_c_pipeline
 from .pipeline import STAGES, Pipeline
 from .providers import resolve_providers, resolve_threads
 from .reference import ReferenceFrame, read_reference, run_frame
 
+DEFAULT_FRAMES = 10      # timed frames, and untimed ones before them: the bench's, the op profile's, the CLI's
+DEFAULT_WARMUP = 2
 SYNTHETIC_SEED = 0
 FRAME_PERIOD_S = 0.1     # synthetic point frames: 10 Hz
 EGO_SPEED_MPS = 10.0     # synthetic point frames: straight ahead
@@ -172,7 +174,7 @@ def _run_path(open_pipe, kind: str, inputs: list[ReferenceFrame], warmup: int, f
             float(np.sum(stages["total"])), "peak_rss_mb": peak, "boxes": boxes, "_scoped": scoped}
 
 
-def bench_bundle(bundle: str | Path, frames: int = 10, warmup: int = 2, providers=None, threads: int | None = None,
+def bench_bundle(bundle: str | Path, frames: int = DEFAULT_FRAMES, warmup: int = DEFAULT_WARMUP, providers=None, threads: int | None = None,
                  use_c: bool | None = None) -> dict:
     """Benchmark ``bundle`` (see the module docstring); ``use_c`` None: the C path when it is built."""
     bundle, manifest, kind, providers, threads, inputs, source = bench_setup("bench", bundle, frames, warmup,
@@ -190,7 +192,7 @@ def bench_bundle(bundle: str | Path, frames: int = 10, warmup: int = 2, provider
     scoped = all(p.pop("_scoped") for p in paths.values() if p is not None)
     pre = manifest["preprocess"]
     out = {"bundle": str(bundle), "kind": kind, "model": manifest["model"].get("name"), "preprocess": pre.get("method"),
-           "frames": frames, "warmup": warmup, "providers": providers, "threads": threads,
+           "precision": bundle_precision(manifest), "frames": frames, "warmup": warmup, "providers": providers, "threads": threads,
            "input": ({"shape": list(pre["shape"])} if kind == "tensor" else
                      {"points_per_frame": int(np.median([len(f.points) for f in inputs[:frames]])),
                       "history_frames": pre["frames"]}) | {"source": source},

@@ -18,6 +18,7 @@ import os
 import sys
 from pathlib import Path
 
+from .bench import DEFAULT_FRAMES, DEFAULT_WARMUP
 from .errors import EdgeRadarRuntimeError, RuntimeInputError
 from .strict_json import finite_or_null
 
@@ -155,8 +156,9 @@ def _parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="Per-stage latency (median, p99), FPS, peak memory; Python and C.")
     common(bench, "Print the benchmark as one JSON object (docs/runtime.md).")
-    bench.add_argument("--frames", type=int, default=10, help="Timed frames [default: 10].")
-    bench.add_argument("--warmup", type=int, default=2, help="Untimed frames first [default: 2].")
+    bench.add_argument("--frames", type=int, default=DEFAULT_FRAMES, help=f"Timed frames [default: {DEFAULT_FRAMES}].")
+    bench.add_argument("--warmup", type=int, default=DEFAULT_WARMUP,
+                       help=f"Untimed frames first [default: {DEFAULT_WARMUP}].")
     bench.add_argument("--no-c", dest="use_c", action="store_false", default=None, help="Skip the C path.")
     bench.add_argument("--profile-dir", nargs="?", const=TEMP_FOLDER, default=None, type=Path, metavar="DIR",
                        help="Then profile the graphs by operator (onnxruntime's profiler, a separate run of the "

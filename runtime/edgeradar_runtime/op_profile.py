@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .bench import bench_setup, time_memory_pass, timed_frames
+from .bench import DEFAULT_FRAMES, DEFAULT_WARMUP, bench_setup, time_memory_pass, timed_frames
 from .errors import RuntimeInputError
 from .pipeline import GRAPHS, Pipeline
 
@@ -104,8 +104,8 @@ def _output_dir(out_dir: str | Path | None, force: bool) -> Path:
     return out_dir
 
 
-def profile_bundle(bundle: str | Path, out_dir: str | Path | None = None, frames: int = 10, warmup: int = 2,
-                   providers=None, threads: int | None = None, force: bool = False) -> dict:
+def profile_bundle(bundle: str | Path, out_dir: str | Path | None = None, frames: int = DEFAULT_FRAMES,
+                   warmup: int = DEFAULT_WARMUP, providers=None, threads: int | None = None, force: bool = False) -> dict:
     """Profile ``bundle``'s graphs by operator (see the module docstring); returns the summary."""
     bundle, manifest, kind, providers, threads, inputs, source = bench_setup("profile", bundle, frames, warmup,
                                                                             providers, threads)

@@ -239,6 +239,14 @@ def test_int8_bundle_runs_in_python_and_c_runtimes_with_boxes(int8_bundle):
 
 
 @pytest.mark.slow
+def test_bench_says_which_precision_it_timed(int8_bundle, runtime_point_bundle):
+    from edgeradar_runtime import bench_bundle
+
+    timed = {b: bench_bundle(b, frames=1, warmup=0, use_c=False)["precision"] for b in (int8_bundle, runtime_point_bundle)}
+    assert timed == {int8_bundle: "int8", runtime_point_bundle: "fp32"}
+
+
+@pytest.mark.slow
 def test_fp16_bundle_computes_in_float16_after_the_pillarization(runtime_point_bundle, tmp_path):
     from edgeradar.export.bundle import export_bundle
 

@@ -16,7 +16,7 @@ pytestmark = pytest.mark.slow  # trains and exports bundles (once per session)
 
 PATH_KEYS = {"stages", "fps", "peak_rss_mb", "boxes"}
 STAGE_KEYS = {"preprocess", "detector", "postprocess", "total"}
-TOP_KEYS = {"bundle", "kind", "model", "preprocess", "frames", "warmup", "providers", "threads", "input",
+TOP_KEYS = {"bundle", "kind", "model", "preprocess", "precision", "frames", "warmup", "providers", "threads", "input",
             "memory_pass_ms", "peak_rss_scope", "paths", "c_unavailable"}
 
 
