@@ -4,7 +4,9 @@
 is in its :class:`~.spec.CellSpec`, whose hash names the cell's folder under
 ``work_dir/cells``. Each stage leaves its result there before the next starts, so an
 interrupted cell resumes at the stage it was in (training at its last complete epoch), and a
-finished cell (``cell.json``) is read back without running anything. Cells share only the
+finished cell (``cell.json``) is read back without running anything. The benchmark's sizes are
+not in the hash (:data:`~.spec.MEASUREMENT_FIELDS`): a finished cell asked for other ones reads
+its training, evaluation, bundle and counts back and times the bundle again. Cells share only the
 cached preprocessing (``work_dir/points``, made before the cells run), so they can run in any
 order, in any process.
 
@@ -63,10 +65,13 @@ def read_cell(spec: CellSpec, work_dir: str | Path) -> dict | None:
     return result if result.get("spec") == spec.to_dict() else None
 
 
-def _stage(path: Path, compute):
-    """``compute()``'s JSON result, written to ``path``; read back when an earlier run wrote it."""
+def _stage(path: Path, compute, still_valid=lambda result: True):
+    """``compute()``'s JSON result, written to ``path``; read back when an earlier run wrote one that is
+    ``still_valid``."""
     if path.is_file():
-        return json.loads(path.read_text())
+        held = json.loads(path.read_text())
+        if still_valid(held):
+            return held
     result = compute()
     write_json(path, result)
     return result
@@ -122,7 +127,8 @@ def _measure(folder: Path, spec: CellSpec) -> dict:
     bundle = folder / "bundle"
     if not (bundle / "manifest.json").is_file():
         export_bundle(folder / "model.pt", bundle, force=True, parity_seeds=(0,), reference_frames=0)
-    bench = _stage(folder / "bench.json", lambda: _bench(spec, bundle))
+    bench = _stage(folder / "bench.json", lambda: _bench(spec, bundle), lambda held: (
+        held["frames"], held["warmup"]) == (spec.bench_frames, spec.bench_warmup))
     counted = _stage(folder / "count.json", lambda: _count(bundle))
     return {"fps": bench["paths"]["python"]["fps"], **counted,
             "fps_basis": f"{FPS_BASIS}; input: {bench['input']['source']}"}

@@ -23,7 +23,7 @@ from typing import Callable, Sequence
 
 from .. import __version__
 from .._io import check_output, write_json, write_text
-from ..errors import EdgeRadarError, OutputError
+from ..errors import OutputError
 from ..profile.run import FIELD_UNITS
 from .aggregate import aggregate_rows
 from .cells import FPS_BASIS, run_cell
@@ -31,6 +31,7 @@ from .data import data_fingerprints, simulated_splits, user_splits
 from .paper import check_claims
 from .spec import CellSpec, RunSizes, table_rows
 from ..scale.cells import engine_record
+from ..scale.failures import ItemFailed, raise_failures, reason_of
 from .table import markdown_table
 
 EXPERIMENT_FILE = "experiment.json"
@@ -78,6 +79,13 @@ def _claim_folder(out: Path, identity: dict, data: Path | None) -> None:
     write_json(marker, identity)
 
 
+def _as_failure(index: int, spec: CellSpec, cell):
+    """A cell's result as it is, or whatever a map put in its place as an :class:`ItemFailed` naming the cell."""
+    if isinstance(cell, (dict, ItemFailed)):
+        return cell
+    return ItemFailed(index, str(spec), reason_of(cell) if isinstance(cell, BaseException) else str(cell))
+
+
 def _describe_data(identity: dict, train: Path, test: Path) -> str:
     src = identity["data"]
     if src["source"] == "user":
@@ -111,10 +119,10 @@ def run_experiment(table: str, out: str | Path, *, seeds: Sequence[int] = (0, 1,
     specs = [CellSpec.build(table, m, p, seed, sizes, train, test, fingerprints[p], measure=seed == seeds[0])
              for seed in seeds for m, p in rows]  # seed-major: the first seed's table is complete first
     cells = map_cells(functools.partial(run_cell, work_dir=out), specs, progress)
-    failed = [f"{spec} ({cell})" for spec, cell in zip(specs, cells) if not isinstance(cell, dict)]
-    if failed:  # a pool map puts a failure in the item's place; finished cells stay cached for the rerun
-        raise EdgeRadarError(f"experiment: {len(failed)} of {len(cells)} cells failed: {'; '.join(failed)}; the "
-                             f"others are kept in {out}, rerun to retry these")
+    # a pool map puts a failure in the cell's place (ours an ItemFailed, another map maybe its exception);
+    # finished cells stay cached for the rerun
+    raise_failures([_as_failure(i, spec, cell) for i, (spec, cell) in enumerate(zip(specs, cells))],
+                   "experiment cells", f"the others are kept in {out}; rerun to retry these")
     aggregated = aggregate_rows(cells, rows)
     result = {"table": table, "seeds": list(seeds), "rows": aggregated, "fps_basis": FPS_BASIS,
               "units": {**FIELD_UNITS, "spread": "sample standard deviation across seeds (null with one seed)"},

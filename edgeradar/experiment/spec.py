@@ -2,9 +2,10 @@
 
 A table is rows of (detector, preprocessing) as the paper prints them (Tables "Results of
 tensor preprocessing" and "Results of point-cloud preprocessing"); a cell is one row at one
-seed. :class:`CellSpec` holds everything a cell's result depends on, so its
-:meth:`~CellSpec.config_hash` names the cell's cache folder: a cell with the same hash is
-read back, never recomputed.
+seed. :class:`CellSpec` holds everything a cell's result depends on. Its
+:meth:`~CellSpec.config_hash` names the cell's cache folder from everything but how the bundle
+is timed (:data:`MEASUREMENT_FIELDS`): a cell with the same hash is never trained or evaluated
+again, and one asked for another benchmark size is timed again in the same folder.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+
+from edgeradar_runtime.bench import DEFAULT_FRAMES, DEFAULT_WARMUP
 
 from .. import __version__
 from .._config import Flag, Interval, ValidatedConfig, positive
@@ -78,8 +81,8 @@ class RunSizes(ValidatedConfig):
     max_pillars: int = 3000
     pillar_size_m: float = 0.8
     reduced_widths: bool = True
-    bench_frames: int = 5
-    bench_warmup: int = 1
+    bench_frames: int = DEFAULT_FRAMES
+    bench_warmup: int = DEFAULT_WARMUP
 
     _constraints = {
         "train_sequences": Interval(1, 1000, integer=True), "train_frames_per_sequence": Interval(1, 10000, integer=True),
@@ -98,10 +101,13 @@ QUICK_SIZES = {
 # the full run (three seeds); sized from the quick run's measured per-cell cost (docs/experiments.md) to finish in
 # about 45 minutes here with the two tables running side by side
 FULL_SIZES = {
-    "tensor": RunSizes(train_frames_per_sequence=6, test_frames_per_sequence=4, epochs=8, bench_frames=3),
-    "points": RunSizes(train_frames_per_sequence=10, test_frames_per_sequence=6, epochs=5, bench_frames=3),
+    "tensor": RunSizes(train_frames_per_sequence=6, test_frames_per_sequence=4, epochs=8),
+    "points": RunSizes(train_frames_per_sequence=10, test_frames_per_sequence=6, epochs=5),
 }
 FULL_SEEDS = 3
+# how a cell's bundle is timed, not what it is: left out of the cell's hash, so changing them re-times the
+# cell in its folder and trains nothing again
+MEASUREMENT_FIELDS = ("bench_frames", "bench_warmup")
 QUICK_SEEDS = 1
 
 
@@ -164,9 +170,10 @@ class CellSpec:
         return dataclasses.asdict(self)
 
     def config_hash(self) -> str:
-        """16 hex digits of SHA-256 over every field, the edgeradar version and, past its first, the
-        model's revision (so cells cached before revisions existed keep their names)."""
-        fields = {**self.to_dict(), "edgeradar_version": __version__}
+        """16 hex digits of SHA-256 over every field but :data:`MEASUREMENT_FIELDS`, the edgeradar version
+        and, past its first, the model's revision."""
+        fields = {k: v for k, v in self.to_dict().items() if k not in MEASUREMENT_FIELDS}
+        fields["edgeradar_version"] = __version__
         revision = MODELS.get(self.model).revision
         if revision != 1:
             fields["model_revision"] = revision

@@ -1,5 +1,6 @@
 """A tiny experiment end to end: the result's shape, the cache (a rerun trains nothing), resuming, map_cells."""
 
+import dataclasses
 import json
 import pickle
 
@@ -19,8 +20,8 @@ ROW_KEYS = {"model", "preprocess", "bev_ap", "ap_3d", "ap_adverse", "nds", "fps"
             "per_seed", "fps_basis"}
 
 
-def _run(out, **kwargs):
-    return run_experiment("points", out, seeds=[0, 1], sizes=TINY, models=["pointpillars"], preprocess=["none"],
+def _run(out, sizes=TINY, **kwargs):
+    return run_experiment("points", out, seeds=[0, 1], sizes=sizes, models=["pointpillars"], preprocess=["none"],
                           **kwargs)
 
 
@@ -65,6 +66,22 @@ def test_a_rerun_reads_every_cell_back_without_training(tiny, monkeypatch):
     assert again["cells_cached"] == again["cells"] == 2
     assert {p: p.stat().st_mtime_ns for p in cells} == before
     assert again["rows"][0]["bev_ap"] == first["rows"][0]["bev_ap"]
+
+
+@pytest.mark.slow
+def test_other_benchmark_sizes_time_the_bundle_again_and_train_nothing(tiny, monkeypatch):
+    out, first = tiny
+    folders = sorted(p.parent for p in (out / "cells").glob(f"*/{CELL_FILE}"))
+    evaluated = {p: (p / "eval.json").stat().st_mtime_ns for p in folders}
+    monkeypatch.setattr(edgeradar.train, "train", _no_training)
+    for frames in (2, TINY.bench_frames):  # and back, so the module's other tests find their cells
+        again = _run(out, sizes=dataclasses.replace(TINY, bench_frames=frames))
+        assert sorted(p.parent for p in (out / "cells").glob(f"*/{CELL_FILE}")) == folders  # the same cells
+        assert again["cells_cached"] == 0 and again["sizes"]["bench_frames"] == frames
+        timed = [json.loads((p / "bench.json").read_text()) for p in folders if (p / "bench.json").is_file()]
+        assert [t["frames"] for t in timed] == [frames]  # the row's one measured cell, timed again
+        assert again["rows"][0]["bev_ap"] == first["rows"][0]["bev_ap"]
+    assert {p: (p / "eval.json").stat().st_mtime_ns for p in folders} == evaluated
 
 
 @pytest.mark.slow
@@ -131,5 +148,6 @@ def test_failed_cells_are_named_and_the_others_kept(tiny):
     def failing_map(fn, items, progress):
         return [fn(items[0]), RuntimeError("worker killed")]
 
-    with pytest.raises(EdgeRadarError, match=r"1 of 2 cells failed: pointpillars \+ none, seed 1 \(worker killed\)"):
+    with pytest.raises(EdgeRadarError, match=r"1 of 2 experiment cells failed \(the others are kept in .*exp; rerun "
+                                              r"to retry these\): pointpillars \+ none, seed 1: RuntimeError: worker killed$"):
         _run(out, map_cells=failing_map)

@@ -45,6 +45,13 @@ def test_the_hash_names_everything_the_cell_depends_on():
     assert base.folder_name().startswith("points-pointpillars-mfkde-seed0-")
 
 
+def test_the_benchmark_sizes_are_not_in_the_hash():
+    base = _spec()
+    for change in ({"bench_frames": base.bench_frames + 5}, {"bench_warmup": base.bench_warmup + 1}):
+        assert _spec(**change).config_hash() == base.config_hash(), change
+        assert _spec(**change).to_dict() != base.to_dict()  # the cell's record still says how it was timed
+
+
 def test_the_hash_follows_the_models_revision_past_its_first(monkeypatch):
     from edgeradar.models.pointpillars import PointPillars
 
