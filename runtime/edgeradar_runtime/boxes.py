@@ -91,13 +91,21 @@ def _pairs(a: np.ndarray, b: np.ndarray, pairwise: bool):
     return a, b, (len(a),)
 
 
+def circles_meet(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Whether the BEV circles circumscribing boxes ``a`` and ``b`` meet (broadcast over leading axes):
+    where they do not, the boxes cannot overlap and their intersection is 0 without clipping."""
+    # radii on each side's own shape, so a broadcast (N, 1, 7) x (1, M, 7) takes N + M square roots, not 2 N M
+    reach = 0.5 * (np.hypot(a[..., 3], a[..., 4]) + np.hypot(b[..., 3], b[..., 4])) + _EPS
+    dx, dy = a[..., 0] - b[..., 0], a[..., 1] - b[..., 1]
+    return dx * dx + dy * dy < reach * reach
+
+
 def _bev_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Intersection areas of paired boxes, skipping pairs whose bounding circles do not meet."""
     out = np.zeros(len(a))
     if len(a) == 0:
         return out
-    reach = 0.5 * (np.hypot(a[:, 3], a[:, 4]) + np.hypot(b[:, 3], b[:, 4]))
-    near = np.hypot(a[:, 0] - b[:, 0], a[:, 1] - b[:, 1]) < reach + _EPS
+    near = circles_meet(a, b)
     if near.any():
         out[near] = convex_intersection_area(bev_corners(a[near]), bev_corners(b[near]))
     return out

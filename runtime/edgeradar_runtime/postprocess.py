@@ -27,7 +27,7 @@ import dataclasses
 
 import numpy as np
 
-from .boxes import iou_bev
+from .boxes import circles_meet, iou_bev
 # the box coding is part of the bundle format; re-exported here for older imports
 from .bundle_format import BOX_CODE, DIR_OFFSET, AnchorSpec, decode, direction_bin, encode  # noqa: F401
 
@@ -35,29 +35,40 @@ from .bundle_format import BOX_CODE, DIR_OFFSET, AnchorSpec, decode, direction_b
 def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_out: int) -> np.ndarray:
     """Greedy NMS on rotated BEV IoU; returns kept indices, highest score first.
 
-    The IoU is computed only from each kept box to the later boxes still alive (a suppressed box
-    suppresses nothing), and ``iou_bev`` clips polygons only for pairs whose circumscribed
-    circles meet. A detector's candidates crowd around its objects, so most are suppressed by
-    the first kept box of their crowd (256 candidates on 8 objects: 13x faster than greedy NMS
-    over the full 256 x 256 IoU matrix, timed side by side; the same kept boxes, tested).
+    Greedy NMS keeps a box unless a kept box ranked above it overlaps it beyond the threshold.
+    Only boxes whose circumscribed circles meet can overlap (any other pair has IoU 0, which
+    suppresses nothing at a threshold >= 0; below 0 every pair counts). So the loop runs in
+    rounds instead of box by box: a box with no undecided rival ranked above it is certainly
+    kept (what ranks above it is suppressed, kept already, or cannot touch it); all such boxes
+    of a round are clipped against their undecided rivals in one vectorised call, which
+    suppresses those beyond the threshold. A round settles every crowd of candidates at once,
+    so a frame takes a few calls, and only (kept, undecided rival) pairs are clipped, as in the
+    box-by-box loop. The kept boxes are those of greedy NMS over the full IoU matrix (tested);
+    docs/runtime.md has the timings.
     """
     order = np.argsort(-scores, kind="stable")
-    if len(order) == 0:
-        return order
-    ordered = boxes[order]
-    alive = np.ones(len(order), dtype=bool)
-    keep = []
-    for i in range(len(order)):
-        if not alive[i]:
-            continue
-        keep.append(order[i])
-        if len(keep) >= max_out:
-            break
-        later = np.nonzero(alive[i + 1:])[0] + i + 1
-        if len(later):
-            iou = iou_bev(ordered[i:i + 1], ordered[later])[0]
-            alive[later[iou > iou_threshold]] = False
-    return np.asarray(keep, dtype=np.int64)
+    n = len(order)
+    ordered = np.asarray(boxes, dtype=np.float64)[order]
+    if iou_threshold >= 0:
+        rivals = circles_meet(ordered[:, None, :], ordered[None, :, :])
+    else:
+        rivals = np.ones((n, n), dtype=bool)
+    rivals = np.triu(rivals, 1)  # rivals[i, j]: j ranks below i and may overlap it
+    undecided = np.ones(n, dtype=bool)
+    kept = np.zeros(n, dtype=bool)
+    while undecided.any():
+        sure = undecided & ~(rivals & undecided[:, None]).any(axis=0)
+        kept |= sure
+        undecided &= ~sure
+        first, second = np.nonzero(rivals[sure] & undecided)
+        if len(first):
+            winners = np.flatnonzero(sure)[first]
+            beyond = iou_bev(ordered[winners], ordered[second], pairwise=False) > iou_threshold
+            undecided[second[beyond]] = False
+        ranks = np.flatnonzero(kept)
+        if len(ranks) >= max_out and not undecided[:ranks[max_out - 1]].any():
+            break  # the first max_out kept boxes are settled; what ranks below cannot change them
+    return order[np.flatnonzero(kept)[:max_out]]
 
 
 @dataclasses.dataclass(frozen=True)

@@ -34,7 +34,7 @@ def _boxes(rng, n, layout):
 
 
 @pytest.mark.parametrize("layout", ["spread", "crowds", "one crowd"])
-@pytest.mark.parametrize("threshold, max_out", [(0.1, 64), (0.5, 64), (0.1, 3)])
+@pytest.mark.parametrize("threshold, max_out", [(0.1, 64), (0.5, 64), (0.1, 3), (0.0, 64), (-0.1, 64)])
 def test_pruned_nms_keeps_what_full_matrix_nms_keeps(layout, threshold, max_out):
     rng = np.random.default_rng(7)
     boxes = _boxes(rng, 200, layout)
