@@ -814,7 +814,8 @@ def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int
         return
     Console(width=max(console.width, 170)).print(rich_table(result))  # 16 columns: never cut, a narrow terminal wraps
     console.print("claims of the paper on these data:\n" + claims_text(result, markdown=False), markup=False)
-    console.print(f"{result['cells']} cells ({result['cells_cached']} read back from the cache) in "
+    retimed = f", {result['cells_retimed']} timed again (other benchmark sizes)" if result["cells_retimed"] else ""
+    console.print(f"{result['cells']} cells ({result['cells_cached']} read back from the cache{retimed}) in "
                   f"{result['wall_seconds'] / 60:.1f} min; {out / 'rows.json'}, {out / 'table.md'}"
                   + (f"; figures in {figures}" if figures is not None else ""), markup=False)
 

@@ -6,7 +6,10 @@ is in its :class:`~.spec.CellSpec`, whose hash names the cell's folder under
 interrupted cell resumes at the stage it was in (training at its last complete epoch), and a
 finished cell (``cell.json``) is read back without running anything. The benchmark's sizes are
 not in the hash (:data:`~.spec.MEASUREMENT_FIELDS`): a finished cell asked for other ones reads
-its training, evaluation, bundle and counts back and times the bundle again. Cells share only the
+its training, evaluation, bundle and counts back and times the bundle again
+(``"retimed"`` in its result). A folder named by the hash of earlier versions, which held the
+benchmark's sizes, is renamed to the current name (:func:`adopt_legacy_folder`), so upgrading
+trains nothing again. Cells share only the
 cached preprocessing (``work_dir/points``, made before the cells run), so they can run in any
 order, in any process.
 
@@ -53,28 +56,64 @@ def cell_folder(spec: CellSpec, work_dir: str | Path) -> Path:
     return Path(work_dir) / CELLS_FOLDER / spec.folder_name()
 
 
-def read_cell(spec: CellSpec, work_dir: str | Path) -> dict | None:
-    """The finished cell's result, or None when it has not finished (or was made by another spec)."""
-    path = cell_folder(spec, work_dir) / CELL_FILE
+def _read_json(path: Path) -> dict | None:
+    """A JSON object written by a stage, or None where there is none (or it is not an object)."""
     if not path.is_file():
         return None
     try:
-        result = json.loads(path.read_text())
+        held = json.loads(path.read_text())
     except json.JSONDecodeError:
         return None  # cannot happen through the atomic write; recompute rather than trust it
-    return result if result.get("spec") == spec.to_dict() else None
+    return held if isinstance(held, dict) else None
 
 
-def _stage(path: Path, compute, still_valid=lambda result: True):
-    """``compute()``'s JSON result, written to ``path``; read back when an earlier run wrote one that is
-    ``still_valid``."""
-    if path.is_file():
-        held = json.loads(path.read_text())
-        if still_valid(held):
-            return held
+def read_cell(spec: CellSpec, work_dir: str | Path) -> dict | None:
+    """The finished cell's result, or None when it has not finished (or was made by another spec). A cell
+    that times nothing (``measure`` false) does not depend on the benchmark's sizes."""
+    result = _read_json(cell_folder(spec, work_dir) / CELL_FILE)
+    if result is None or not isinstance(result.get("spec"), dict):
+        return None
+    held = CellSpec(**result["spec"]) if set(result["spec"]) == set(spec.to_dict()) else None
+    if held is None or held.identity() != spec.identity():
+        return None
+    return result if held == spec or not spec.measure else None
+
+
+def adopt_legacy_folder(spec: CellSpec, work_dir: str | Path) -> bool:
+    """Rename the folder this cell had before the benchmark's sizes left its hash to the current name.
+
+    Tried in turn: the old name at the spec's own sizes (an interrupted cell too), then every finished
+    cell of the same table, row and seed whose ``cell.json`` has this cell's identity and whose folder
+    bears the old hash of that spec. True when a folder was adopted.
+    """
+    target = cell_folder(spec, work_dir)
+    if target.exists():
+        return False
+    cells = target.parent
+    same_sizes = cells / (spec.folder_prefix() + spec.legacy_config_hash())
+    candidates = [same_sizes] if same_sizes.is_dir() else []
+    for folder in sorted(cells.glob(spec.folder_prefix() + "*")) if cells.is_dir() else ():
+        held = _read_json(folder / CELL_FILE)
+        if held is None or not isinstance(held.get("spec"), dict) or set(held["spec"]) != set(spec.to_dict()):
+            continue
+        old = CellSpec(**held["spec"])
+        if old.identity() == spec.identity() and folder.name == old.folder_prefix() + old.legacy_config_hash():
+            candidates.append(folder)
+    if not candidates:
+        return False
+    candidates[0].rename(target)
+    return True
+
+
+def _stage(path: Path, compute, still_valid=lambda result: True) -> tuple[dict, bool]:
+    """(``compute()``'s JSON result, written to ``path``; True) or, when an earlier run wrote one that is
+    ``still_valid``, (that one, False)."""
+    held = _read_json(path)
+    if held is not None and still_valid(held):
+        return held, False
     result = compute()
     write_json(path, result)
-    return result
+    return result, True
 
 
 def _train(spec: CellSpec, folder: Path, cache: Path) -> dict:
@@ -120,32 +159,34 @@ def _count(bundle: Path) -> dict:
     return {"params": det.params, "macs": det.macs, "macs_frame": det.frame}
 
 
-def _measure(folder: Path, spec: CellSpec) -> dict:
-    """Export the checkpoint, time the bundle through the runtime, count the detector (each stage kept)."""
+def _measure(folder: Path, spec: CellSpec) -> tuple[dict, bool]:
+    """Export the checkpoint, time the bundle through the runtime, count the detector (each stage kept);
+    True when the bundle was timed by this call."""
     from ..export.bundle import export_bundle
 
     bundle = folder / "bundle"
     if not (bundle / "manifest.json").is_file():
         export_bundle(folder / "model.pt", bundle, force=True, parity_seeds=(0,), reference_frames=0)
-    bench = _stage(folder / "bench.json", lambda: _bench(spec, bundle), lambda held: (
-        held["frames"], held["warmup"]) == (spec.bench_frames, spec.bench_warmup))
-    counted = _stage(folder / "count.json", lambda: _count(bundle))
+    bench, timed = _stage(folder / "bench.json", lambda: _bench(spec, bundle), lambda held: (
+        held.get("frames"), held.get("warmup")) == (spec.bench_frames, spec.bench_warmup))
+    counted, _ = _stage(folder / "count.json", lambda: _count(bundle))
     return {"fps": bench["paths"]["python"]["fps"], **counted,
-            "fps_basis": f"{FPS_BASIS}; input: {bench['input']['source']}"}
+            "fps_basis": f"{FPS_BASIS}; input: {bench['input']['source']}"}, timed
 
 
 def run_cell(spec: CellSpec, work_dir: str | Path) -> dict:
     """Run (or read back) one cell; returns its result (``cell.json``)."""
+    adopt_legacy_folder(spec, work_dir)
     done = read_cell(spec, work_dir)
     if done is not None:
-        return {**done, "cached": True}
+        return {**done, "cached": True, "retimed": False}
     folder = cell_folder(spec, work_dir)
     folder.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     cache = Path(work_dir) / POINTS_CACHE
     training = _train(spec, folder, cache)
-    ev = _stage(folder / "eval.json", lambda: _evaluate(spec, folder, cache))
-    measured = _measure(folder, spec) if spec.measure else dict.fromkeys(SEED_INDEPENDENT)
+    ev, evaluated = _stage(folder / "eval.json", lambda: _evaluate(spec, folder, cache))
+    measured, timed = _measure(folder, spec) if spec.measure else (dict.fromkeys(SEED_INDEPENDENT), False)
     normal = (ev.get("by_weather") or {}).get("normal")
     adverse = ev.get("adverse")
     result = {
@@ -161,4 +202,5 @@ def run_cell(spec: CellSpec, work_dir: str | Path) -> dict:
         "seconds": time.perf_counter() - t0,
     }
     write_json(folder / CELL_FILE, result)
-    return {**result, "cached": False}
+    # retimed: an earlier run trained and evaluated this cell, this one only timed its bundle (other sizes)
+    return {**result, "cached": False, "retimed": timed and not evaluated}

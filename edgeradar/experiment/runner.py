@@ -9,7 +9,8 @@ arguments, it reads finished cells back; interrupted, it resumes. Another experi
 
     {"table", "seeds", "rows": [{"model", "preprocess", "bev_ap", "ap_3d", "ap_adverse", "nds", "fps",
       "ens", "params", "macs", "spread": {..}, "per_seed": [..], "differences": {..}, "fps_basis"}, ..],
-     "fps_basis", "units", "claims", "sizes", "data", "cells", "cells_cached", "wall_seconds", "out"}
+     "fps_basis", "units", "claims", "sizes", "data", "cells", "cells_cached", "cells_retimed", "wall_seconds",
+     "out"}
 """
 
 from __future__ import annotations
@@ -122,7 +123,7 @@ def run_experiment(table: str, out: str | Path, *, seeds: Sequence[int] = (0, 1,
     # a pool map puts a failure in the cell's place (ours an ItemFailed, another map maybe its exception);
     # finished cells stay cached for the rerun
     raise_failures([_as_failure(i, spec, cell) for i, (spec, cell) in enumerate(zip(specs, cells))],
-                   "experiment cells", f"the others are kept in {out}; rerun to retry these")
+                   "experiment cells", f"the others are kept in {out}; rerun to retry these", shown=None)
     aggregated = aggregate_rows(cells, rows)
     result = {"table": table, "seeds": list(seeds), "rows": aggregated, "fps_basis": FPS_BASIS,
               "units": {**FIELD_UNITS, "spread": "sample standard deviation across seeds (null with one seed)"},
@@ -130,6 +131,7 @@ def run_experiment(table: str, out: str | Path, *, seeds: Sequence[int] = (0, 1,
               "data": {**identity["data"], "train": str(train), "test": str(test),
                        "description": _describe_data(identity, train, test)},
               "cells": len(cells), "cells_cached": sum(bool(c.get("cached")) for c in cells),
+              "cells_retimed": sum(bool(c.get("retimed")) for c in cells),
               "wall_seconds": time.perf_counter() - t0, "out": str(out), "edgeradar_version": __version__,
               **engine_record(map_cells)}
     if result["workers"] > 1:  # said beside the FPS column: the cells shared the cores while one was timed

@@ -105,10 +105,10 @@ FULL_SIZES = {
     "points": RunSizes(train_frames_per_sequence=10, test_frames_per_sequence=6, epochs=5),
 }
 FULL_SEEDS = 3
+QUICK_SEEDS = 1
 # how a cell's bundle is timed, not what it is: left out of the cell's hash, so changing them re-times the
 # cell in its folder and trains nothing again
 MEASUREMENT_FIELDS = ("bench_frames", "bench_warmup")
-QUICK_SEEDS = 1
 
 
 def table_rows(table: str, models: list[str] | None = None,
@@ -169,19 +169,33 @@ class CellSpec:
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
+    def identity(self) -> dict:
+        """What the cell's training, evaluation and bundle depend on: every field but :data:`MEASUREMENT_FIELDS`."""
+        return {k: v for k, v in self.to_dict().items() if k not in MEASUREMENT_FIELDS}
+
     def config_hash(self) -> str:
-        """16 hex digits of SHA-256 over every field but :data:`MEASUREMENT_FIELDS`, the edgeradar version
-        and, past its first, the model's revision."""
-        fields = {k: v for k, v in self.to_dict().items() if k not in MEASUREMENT_FIELDS}
-        fields["edgeradar_version"] = __version__
+        """16 hex digits of SHA-256 over :meth:`identity`, the edgeradar version and, past its first, the
+        model's revision."""
+        return self._hash(self.identity())
+
+    def legacy_config_hash(self) -> str:
+        """The hash cells were named by before the benchmark's sizes left it (every field), so that a
+        folder made then is found again (:func:`~.cells.adopt_legacy_folder`)."""
+        return self._hash(self.to_dict())
+
+    def _hash(self, fields: dict) -> str:
+        fields = {**fields, "edgeradar_version": __version__}
         revision = MODELS.get(self.model).revision
         if revision != 1:
             fields["model_revision"] = revision
         blob = json.dumps(fields, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
+    def folder_prefix(self) -> str:
+        return f"{self.table}-{self.model}-{self.preprocess}-seed{self.seed}-"
+
     def folder_name(self) -> str:
-        return f"{self.table}-{self.model}-{self.preprocess}-seed{self.seed}-{self.config_hash()}"
+        return self.folder_prefix() + self.config_hash()
 
     def __str__(self) -> str:
         return f"{self.model} + {self.preprocess}, seed {self.seed}"

@@ -35,21 +35,24 @@ def _named(failure: ItemFailed) -> str:
 class ItemsFailedError(EdgeRadarError):
     """Some items failed; the others were done. ``failures`` lists them in input order."""
 
-    def __init__(self, failures: Sequence[ItemFailed], total: int, what: str = "items", done_note: str = ""):
+    def __init__(self, failures: Sequence[ItemFailed], total: int, what: str = "items", done_note: str = "",
+                 shown: int | None = 5):
         self.failures = list(failures)
-        shown = "; ".join(_named(f) for f in self.failures[:5])
-        more = f"; and {len(self.failures) - 5} more" if len(self.failures) > 5 else ""
+        named = self.failures if shown is None else self.failures[:shown]
+        more = f"; and {len(self.failures) - len(named)} more" if len(named) < len(self.failures) else ""
+        shown_text = "; ".join(_named(f) for f in named)
         note = f" ({done_note})" if done_note else ""
-        super().__init__(f"{len(self.failures)} of {total} {what} failed{note}: {shown}{more}")
+        super().__init__(f"{len(self.failures)} of {total} {what} failed{note}: {shown_text}{more}")
 
 
 def split_failures(results: Sequence) -> list[ItemFailed]:
     return [r for r in results if isinstance(r, ItemFailed)]
 
 
-def raise_failures(results: Sequence, what: str = "items", done_note: str = "") -> list:
-    """``results`` unchanged when none failed; else :class:`ItemsFailedError` naming every failed item."""
+def raise_failures(results: Sequence, what: str = "items", done_note: str = "", shown: int | None = 5) -> list:
+    """``results`` unchanged when none failed; else :class:`ItemsFailedError` naming the first ``shown``
+    failed items (all of them with None) and counting the rest; its ``failures`` holds every one."""
     failed = split_failures(results)
     if failed:
-        raise ItemsFailedError(failed, len(results), what, done_note)
+        raise ItemsFailedError(failed, len(results), what, done_note, shown)
     return list(results)

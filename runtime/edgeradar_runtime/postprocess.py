@@ -24,6 +24,7 @@ the parameters travel in the bundle manifest.
 from __future__ import annotations
 
 import dataclasses
+import operator
 
 import numpy as np
 
@@ -32,23 +33,42 @@ from .boxes import circles_meet, iou_bev
 from .bundle_format import BOX_CODE, DIR_OFFSET, AnchorSpec, decode, direction_bin, encode  # noqa: F401
 
 
+# Above this many candidates the rounds' (N, N) tables (N^2 bytes each, N^2 floats while the
+# table is built) would outweigh what they save: the loop goes box by box instead, in memory
+# linear in N. Bundles cap the candidates at pre_nms_max (256 by default).
+ROUNDS_MAX_BOXES = 1024
+
+
 def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_out: int) -> np.ndarray:
-    """Greedy NMS on rotated BEV IoU; returns kept indices, highest score first.
+    """Greedy NMS on rotated BEV IoU; returns kept indices (int64), highest score first, at most ``max_out``.
 
     Greedy NMS keeps a box unless a kept box ranked above it overlaps it beyond the threshold.
     Only boxes whose circumscribed circles meet can overlap (any other pair has IoU 0, which
-    suppresses nothing at a threshold >= 0; below 0 every pair counts). So the loop runs in
-    rounds instead of box by box: a box with no undecided rival ranked above it is certainly
-    kept (what ranks above it is suppressed, kept already, or cannot touch it); all such boxes
-    of a round are clipped against their undecided rivals in one vectorised call, which
-    suppresses those beyond the threshold. A round settles every crowd of candidates at once,
-    so a frame takes a few calls, and only (kept, undecided rival) pairs are clipped, as in the
-    box-by-box loop. The kept boxes are those of greedy NMS over the full IoU matrix (tested);
+    suppresses nothing at a threshold >= 0; below 0 every pair counts). Up to
+    :data:`ROUNDS_MAX_BOXES` candidates the loop runs in rounds instead of box by box: a box with
+    no undecided rival ranked above it is certainly kept (what ranks above it is suppressed,
+    kept already, or cannot touch it); all such boxes of a round are clipped against their
+    undecided rivals in one vectorised call, which suppresses those beyond the threshold. A
+    round settles every crowd of candidates at once, so a detector's frame takes a few calls
+    (at most one per kept box, as the box-by-box loop), and only (kept, undecided rival) pairs
+    are clipped. Both ways keep the boxes of greedy NMS over the full IoU matrix (tested);
     docs/runtime.md has the timings.
     """
-    order = np.argsort(-scores, kind="stable")
-    n = len(order)
-    ordered = np.asarray(boxes, dtype=np.float64)[order]
+    max_out = operator.index(max_out)
+    if max_out < 1:
+        raise ValueError(f"rotated_nms: max_out must be at least 1, got {max_out}")
+    order = np.argsort(-np.asarray(scores, dtype=np.float64).reshape(-1), kind="stable")
+    ordered = np.asarray(boxes, dtype=np.float64).reshape(-1, 7)[order]
+    if len(order) > ROUNDS_MAX_BOXES:
+        kept = _box_by_box(ordered, iou_threshold, max_out)
+    else:
+        kept = _in_rounds(ordered, iou_threshold, max_out)
+    return order[kept].astype(np.int64)
+
+
+def _in_rounds(ordered: np.ndarray, iou_threshold: float, max_out: int) -> np.ndarray:
+    """Ranks kept by greedy NMS of boxes sorted best first, settled a round of independent boxes at a time."""
+    n = len(ordered)
     if iou_threshold >= 0:
         rivals = circles_meet(ordered[:, None, :], ordered[None, :, :])
     else:
@@ -68,7 +88,23 @@ def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max
         ranks = np.flatnonzero(kept)
         if len(ranks) >= max_out and not undecided[:ranks[max_out - 1]].any():
             break  # the first max_out kept boxes are settled; what ranks below cannot change them
-    return order[np.flatnonzero(kept)[:max_out]]
+    return np.flatnonzero(kept)[:max_out]
+
+
+def _box_by_box(ordered: np.ndarray, iou_threshold: float, max_out: int) -> np.ndarray:
+    """Ranks kept by greedy NMS of boxes sorted best first: each kept box clipped against the later live ones."""
+    alive = np.ones(len(ordered), dtype=bool)
+    keep = []
+    for i in range(len(ordered)):
+        if not alive[i]:
+            continue
+        keep.append(i)
+        if len(keep) >= max_out:
+            break
+        later = np.flatnonzero(alive[i + 1:]) + (i + 1)
+        if len(later):
+            alive[later[iou_bev(ordered[i:i + 1], ordered[later])[0] > iou_threshold]] = False
+    return np.asarray(keep, dtype=np.int64)
 
 
 @dataclasses.dataclass(frozen=True)

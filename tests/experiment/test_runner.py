@@ -11,6 +11,7 @@ from edgeradar._io import strict_json
 from edgeradar.errors import EdgeRadarError, FormatError, OutputError
 from edgeradar.experiment import RunSizes, run_experiment
 from edgeradar.experiment.cells import CELL_FILE, run_cell
+from edgeradar.experiment.spec import CellSpec
 from edgeradar.experiment.runner import ROWS_FILE, TABLE_FILE, sequential_map
 
 # three sequences: normal, overcast, fog (adverse); one epoch of a reduced PointPillars
@@ -68,20 +69,42 @@ def test_a_rerun_reads_every_cell_back_without_training(tiny, monkeypatch):
     assert again["rows"][0]["bev_ap"] == first["rows"][0]["bev_ap"]
 
 
+def _mtimes(folders, name):
+    return {p: (p / name).stat().st_mtime_ns for p in folders if (p / name).is_file()}
+
+
 @pytest.mark.slow
-def test_other_benchmark_sizes_time_the_bundle_again_and_train_nothing(tiny, monkeypatch):
+@pytest.mark.parametrize("field", ["bench_frames", "bench_warmup"])
+def test_other_benchmark_sizes_time_the_bundle_again_and_train_nothing(tiny, monkeypatch, field):
     out, first = tiny
     folders = sorted(p.parent for p in (out / "cells").glob(f"*/{CELL_FILE}"))
-    evaluated = {p: (p / "eval.json").stat().st_mtime_ns for p in folders}
+    kept = {name: _mtimes(folders, name) for name in ("eval.json", "model.pt", "count.json", "bundle/manifest.json")}
+    assert len(kept["bundle/manifest.json"]) == 1  # the row's one measured cell
     monkeypatch.setattr(edgeradar.train, "train", _no_training)
-    for frames in (2, TINY.bench_frames):  # and back, so the module's other tests find their cells
-        again = _run(out, sizes=dataclasses.replace(TINY, bench_frames=frames))
+    for size in (getattr(TINY, field) + 1, getattr(TINY, field)):  # and back, for the module's other tests
+        again = _run(out, sizes=dataclasses.replace(TINY, **{field: size}))
         assert sorted(p.parent for p in (out / "cells").glob(f"*/{CELL_FILE}")) == folders  # the same cells
-        assert again["cells_cached"] == 0 and again["sizes"]["bench_frames"] == frames
+        # the measured cell is timed again; the other one times nothing, so it is read back as it was
+        assert (again["cells_retimed"], again["cells_cached"]) == (1, 1) and again["sizes"][field] == size
         timed = [json.loads((p / "bench.json").read_text()) for p in folders if (p / "bench.json").is_file()]
-        assert [t["frames"] for t in timed] == [frames]  # the row's one measured cell, timed again
+        assert [t[field.removeprefix("bench_")] for t in timed] == [size]
         assert again["rows"][0]["bev_ap"] == first["rows"][0]["bev_ap"]
-    assert {p: (p / "eval.json").stat().st_mtime_ns for p in folders} == evaluated
+    assert {name: _mtimes(folders, name) for name in kept} == kept  # trained, evaluated, exported, counted once
+
+
+@pytest.mark.slow
+def test_a_folder_named_by_the_old_hash_is_adopted_not_trained_again(tiny, monkeypatch):
+    out, first = tiny
+    for cell in sorted((out / "cells").glob(f"*/{CELL_FILE}")):
+        spec = CellSpec(**json.loads(cell.read_text())["spec"])
+        cell.parent.rename(cell.parent.with_name(spec.folder_prefix() + spec.legacy_config_hash()))
+    monkeypatch.setattr(edgeradar.train, "train", _no_training)
+    again = _run(out)
+    assert again["cells_cached"] == 2
+    names = sorted(p.parent.name for p in (out / "cells").glob(f"*/{CELL_FILE}"))
+    assert names == sorted(CellSpec(**c["spec"]).folder_name() for c in map(
+        lambda p: json.loads(p.read_text()), (out / "cells").glob(f"*/{CELL_FILE}")))
+    assert again["rows"][0]["bev_ap"] == first["rows"][0]["bev_ap"]
 
 
 @pytest.mark.slow

@@ -7,7 +7,7 @@ import pytest
 
 from edgeradar.errors import ConfigError
 from edgeradar.experiment import QUICK_SIZES, RunSizes
-from edgeradar.experiment.spec import CellSpec, table_rows
+from edgeradar.experiment.spec import MEASUREMENT_FIELDS, CellSpec, table_rows
 
 
 def test_the_tables_have_the_papers_rows():
@@ -36,20 +36,30 @@ def _spec(**changes):
     return dataclasses.replace(spec, **changes)
 
 
+def _changed(value):
+    return (not value) if isinstance(value, bool) else value + 1 if isinstance(value, (int, float)) else value + "x"
+
+
 def test_the_hash_names_everything_the_cell_depends_on():
     base = _spec()
     assert base.config_hash() == _spec().config_hash()
-    for change in ({"seed": 1}, {"epochs": 9}, {"data_fingerprint": "abd"}, {"measure": False},
-                   {"model_config_json": "null"}):
-        assert _spec(**change).config_hash() != base.config_hash(), change
+    for field in dataclasses.fields(CellSpec):
+        if field.name in MEASUREMENT_FIELDS:
+            continue
+        value = "rpfa" if field.name == "model" else _changed(getattr(base, field.name))  # a registered model
+        changed = _spec(**{field.name: value})
+        assert changed.config_hash() != base.config_hash(), field.name
+        assert changed.legacy_config_hash() != base.legacy_config_hash(), field.name
     assert base.folder_name().startswith("points-pointpillars-mfkde-seed0-")
 
 
-def test_the_benchmark_sizes_are_not_in_the_hash():
+def test_the_benchmark_sizes_are_not_in_the_hash_but_were_in_the_old_one():
     base = _spec()
-    for change in ({"bench_frames": base.bench_frames + 5}, {"bench_warmup": base.bench_warmup + 1}):
-        assert _spec(**change).config_hash() == base.config_hash(), change
-        assert _spec(**change).to_dict() != base.to_dict()  # the cell's record still says how it was timed
+    for field in MEASUREMENT_FIELDS:
+        changed = _spec(**{field: getattr(base, field) + 1})
+        assert changed.config_hash() == base.config_hash(), field
+        assert changed.legacy_config_hash() != base.legacy_config_hash(), field  # how old folders are found
+        assert changed.to_dict() != base.to_dict()  # the cell's record still says how it was timed
 
 
 def test_the_hash_follows_the_models_revision_past_its_first(monkeypatch):
@@ -72,3 +82,14 @@ def test_a_spec_pickles_for_other_processes():
 def test_run_sizes_are_validated():
     with pytest.raises(ConfigError, match="epochs"):
         RunSizes(epochs=0)
+
+
+def test_a_stage_is_read_back_only_while_still_valid(tmp_path):
+    from edgeradar.experiment.cells import _stage
+
+    path = tmp_path / "bench.json"
+    assert _stage(path, lambda: {"frames": 3}) == ({"frames": 3}, True)
+    assert _stage(path, lambda: {"frames": 9}) == ({"frames": 3}, False)  # written before: read back
+    assert _stage(path, lambda: {"frames": 9}, lambda held: held.get("frames") == 9) == ({"frames": 9}, True)
+    path.write_text("[1, 2]")  # not a stage's object (a foreign file): computed again, never trusted
+    assert _stage(path, lambda: {"frames": 4}) == ({"frames": 4}, True)

@@ -42,7 +42,7 @@ def test_forward_and_training_step(name, features):
     model.train()
     loss, parts = detection_loss(model.forward_batch([pts], [torch.ones(len(pts), dtype=torch.bool)]), batch, HeadConfig())
     loss.backward()
-    assert np.isfinite(float(loss)) and parts["box"] > 0
+    assert np.isfinite(float(loss.detach())) and parts["box"] > 0
     assert all(p.grad is not None for p in model.head.parameters())
 
 

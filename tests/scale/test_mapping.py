@@ -108,3 +108,12 @@ def test_an_experiment_runs_one_cell_at_a_time_unless_asked():
     ray = ScaleOptions.for_experiment(None, True, None)
     assert ray.engine == "ray" and ray.workers is None  # Ray: its CPUs decide
     assert ScaleOptions.from_cli(None, False, None).workers is None  # the other commands: one per core
+
+
+def test_a_failure_report_can_name_every_failed_item():
+    results = [ItemFailed(i, f"cell-{i}", "worker lost") for i in range(7)]
+    with pytest.raises(ItemsFailedError, match=r"7 of 7 cells failed: cell-0: worker lost; .*; cell-4: worker "
+                                               r"lost; and 2 more$"):
+        raise_failures(results, "cells")
+    with pytest.raises(ItemsFailedError, match=r"7 of 7 cells failed: .*cell-5: worker lost; cell-6: worker lost$"):
+        raise_failures(results, "cells", shown=None)
