@@ -9,7 +9,8 @@ not in the hash (:data:`~.spec.MEASUREMENT_FIELDS`): a finished cell asked for o
 its training, evaluation, bundle and counts back and times the bundle again
 (``"retimed"`` in its result). A folder named by the hash of earlier versions, which held the
 benchmark's sizes, is renamed to the current name (:func:`adopt_legacy_folder`), so upgrading
-trains nothing again. Cells share only the
+trains no finished cell again (an interrupted one is found at the run's sizes or at the sizes
+those versions ran by default). Cells share only the
 cached preprocessing (``work_dir/points``, made before the cells run), so they can run in any
 order, in any process.
 
@@ -32,6 +33,7 @@ cells are aggregated: that seed's accuracy terms with the row's parameters and M
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -39,7 +41,7 @@ from pathlib import Path
 from .._io import write_json
 from ..errors import FormatError
 from .data import POINTS_CACHE
-from .spec import CellSpec
+from .spec import EARLIER_BENCH_SIZES, CellSpec
 
 CELLS_FOLDER = "cells"
 CELL_FILE = "cell.json"
@@ -62,47 +64,60 @@ def _read_json(path: Path) -> dict | None:
         return None
     try:
         held = json.loads(path.read_text())
-    except json.JSONDecodeError:
-        return None  # cannot happen through the atomic write; recompute rather than trust it
+    except ValueError:  # not JSON, or not UTF-8: cannot happen through the atomic write; recompute, never trust
+        return None
     return held if isinstance(held, dict) else None
+
+
+def _held_spec(result: dict | None) -> CellSpec | None:
+    """The :class:`CellSpec` a ``cell.json`` records, or None where it records no spec of this version's fields."""
+    spec = result.get("spec") if result else None
+    if not isinstance(spec, dict) or set(spec) != {f.name for f in dataclasses.fields(CellSpec)}:
+        return None
+    return CellSpec(**spec)
 
 
 def read_cell(spec: CellSpec, work_dir: str | Path) -> dict | None:
     """The finished cell's result, or None when it has not finished (or was made by another spec). A cell
     that times nothing (``measure`` false) does not depend on the benchmark's sizes."""
     result = _read_json(cell_folder(spec, work_dir) / CELL_FILE)
-    if result is None or not isinstance(result.get("spec"), dict):
-        return None
-    held = CellSpec(**result["spec"]) if set(result["spec"]) == set(spec.to_dict()) else None
+    held = _held_spec(result)
     if held is None or held.identity() != spec.identity():
         return None
     return result if held == spec or not spec.measure else None
 
 
-def adopt_legacy_folder(spec: CellSpec, work_dir: str | Path) -> bool:
-    """Rename the folder this cell had before the benchmark's sizes left its hash to the current name.
+def adopt_legacy_folder(spec: CellSpec, work_dir: str | Path) -> Path | None:
+    """Rename the folder this cell had while the benchmark's sizes were in its hash to the current name.
 
-    Tried in turn: the old name at the spec's own sizes (an interrupted cell too), then every finished
-    cell of the same table, row and seed whose ``cell.json`` has this cell's identity and whose folder
-    bears the old hash of that spec. True when a folder was adopted.
+    Candidates share the cell's table, row and seed. A finished one (``cell.json``) must record this
+    cell's identity and bear the old hash of the spec it records; one at the spec's own sizes comes
+    first, as it needs no re-timing. An interrupted one (no ``cell.json`` to read sizes from) is
+    found by name, at the spec's sizes or at one of :data:`~.spec.EARLIER_BENCH_SIZES`. The adopted
+    ``cell.json`` is rewritten with its new folder and hash. Returns the new folder, or None.
     """
     target = cell_folder(spec, work_dir)
-    if target.exists():
-        return False
     cells = target.parent
-    same_sizes = cells / (spec.folder_prefix() + spec.legacy_config_hash())
-    candidates = [same_sizes] if same_sizes.is_dir() else []
-    for folder in sorted(cells.glob(spec.folder_prefix() + "*")) if cells.is_dir() else ():
-        held = _read_json(folder / CELL_FILE)
-        if held is None or not isinstance(held.get("spec"), dict) or set(held["spec"]) != set(spec.to_dict()):
-            continue
-        old = CellSpec(**held["spec"])
-        if old.identity() == spec.identity() and folder.name == old.folder_prefix() + old.legacy_config_hash():
-            candidates.append(folder)
-    if not candidates:
-        return False
-    candidates[0].rename(target)
-    return True
+    if target.exists() or not cells.is_dir():
+        return None
+    at_sizes = {spec.folder_prefix() + dataclasses.replace(spec, bench_frames=f, bench_warmup=w).legacy_config_hash()
+                for f, w in ((spec.bench_frames, spec.bench_warmup), *EARLIER_BENCH_SIZES)}
+    finished, interrupted = [], []
+    for folder in sorted(p for p in cells.glob(spec.folder_prefix() + "*") if p.is_dir()):
+        held = _held_spec(_read_json(folder / CELL_FILE))
+        if held is None:
+            if folder.name in at_sizes and not (folder / CELL_FILE).exists():
+                interrupted.append(folder)
+        elif held.identity() == spec.identity() and folder.name == held.folder_prefix() + held.legacy_config_hash():
+            finished.append((held != spec, folder))
+    chosen = min(finished)[1] if finished else (interrupted[0] if interrupted else None)
+    if chosen is None:
+        return None
+    chosen.rename(target)
+    record = _read_json(target / CELL_FILE)
+    if record is not None:
+        write_json(target / CELL_FILE, {**record, "folder": str(target), "config_hash": spec.config_hash()})
+    return target
 
 
 def _stage(path: Path, compute, still_valid=lambda result: True) -> tuple[dict, bool]:
@@ -161,17 +176,18 @@ def _count(bundle: Path) -> dict:
 
 def _measure(folder: Path, spec: CellSpec) -> tuple[dict, bool]:
     """Export the checkpoint, time the bundle through the runtime, count the detector (each stage kept);
-    True when the bundle was timed by this call."""
+    True when this call timed the bundle again (an earlier timing at other sizes was there)."""
     from ..export.bundle import export_bundle
 
     bundle = folder / "bundle"
     if not (bundle / "manifest.json").is_file():
         export_bundle(folder / "model.pt", bundle, force=True, parity_seeds=(0,), reference_frames=0)
+    timed_before = (folder / "bench.json").is_file()
     bench, timed = _stage(folder / "bench.json", lambda: _bench(spec, bundle), lambda held: (
         held.get("frames"), held.get("warmup")) == (spec.bench_frames, spec.bench_warmup))
     counted, _ = _stage(folder / "count.json", lambda: _count(bundle))
     return {"fps": bench["paths"]["python"]["fps"], **counted,
-            "fps_basis": f"{FPS_BASIS}; input: {bench['input']['source']}"}, timed
+            "fps_basis": f"{FPS_BASIS}; input: {bench['input']['source']}"}, timed and timed_before
 
 
 def run_cell(spec: CellSpec, work_dir: str | Path) -> dict:
@@ -185,8 +201,8 @@ def run_cell(spec: CellSpec, work_dir: str | Path) -> dict:
     t0 = time.perf_counter()
     cache = Path(work_dir) / POINTS_CACHE
     training = _train(spec, folder, cache)
-    ev, evaluated = _stage(folder / "eval.json", lambda: _evaluate(spec, folder, cache))
-    measured, timed = _measure(folder, spec) if spec.measure else (dict.fromkeys(SEED_INDEPENDENT), False)
+    ev, _ = _stage(folder / "eval.json", lambda: _evaluate(spec, folder, cache))
+    measured, retimed = _measure(folder, spec) if spec.measure else (dict.fromkeys(SEED_INDEPENDENT), False)
     normal = (ev.get("by_weather") or {}).get("normal")
     adverse = ev.get("adverse")
     result = {
@@ -202,5 +218,5 @@ def run_cell(spec: CellSpec, work_dir: str | Path) -> dict:
         "seconds": time.perf_counter() - t0,
     }
     write_json(folder / CELL_FILE, result)
-    # retimed: an earlier run trained and evaluated this cell, this one only timed its bundle (other sizes)
-    return {**result, "cached": False, "retimed": timed and not evaluated}
+    # retimed: an earlier run timed this cell's bundle at other sizes, this one timed it again
+    return {**result, "cached": False, "retimed": retimed}

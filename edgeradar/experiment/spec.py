@@ -109,6 +109,13 @@ QUICK_SEEDS = 1
 # how a cell's bundle is timed, not what it is: left out of the cell's hash, so changing them re-times the
 # cell in its folder and trains nothing again
 MEASUREMENT_FIELDS = ("bench_frames", "bench_warmup")
+# the fields the hash held before MEASUREMENT_FIELDS left it (3a62f7d), frozen so that folders named then are
+# found again whatever fields CellSpec gains later; and the benchmark sizes those versions ran by default
+# (RunSizes' own, the full run's, the quick run's), at which an interrupted cell of theirs was named
+LEGACY_HASH_FIELDS = ("table", "model", "preprocess", "seed", "train_data", "test_data", "data_fingerprint", "epochs",
+                      "batch_size", "lr", "max_pillars", "pillar_size_m", "model_config_json", "bench_frames",
+                      "bench_warmup", "measure")
+EARLIER_BENCH_SIZES = ((5, 1), (3, 1), (2, 1))
 
 
 def table_rows(table: str, models: list[str] | None = None,
@@ -181,7 +188,8 @@ class CellSpec:
     def legacy_config_hash(self) -> str:
         """The hash cells were named by before the benchmark's sizes left it (every field), so that a
         folder made then is found again (:func:`~.cells.adopt_legacy_folder`)."""
-        return self._hash(self.to_dict())
+        fields = self.to_dict()
+        return self._hash({k: fields[k] for k in LEGACY_HASH_FIELDS})
 
     def _hash(self, fields: dict) -> str:
         fields = {**fields, "edgeradar_version": __version__}

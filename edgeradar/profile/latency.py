@@ -100,5 +100,5 @@ def read_measured(path: str | Path) -> dict:
     return {"stages": stages, "total": total, "fps": float(run["fps"]), "peak_rss_mb": run.get("peak_rss_mb"),
             "bundle": doc["bundle"],
             "basis": f"measured on the device ({path.name}: {which} path, {doc.get('frames')} frames, "
-                     f"providers {doc.get('providers')}, {doc.get('precision') or 'precision not recorded'} "
-                     f"detector)"}
+                     f"providers {doc.get('providers')}, detector precision "
+                     f"{doc.get('precision') or 'not recorded'})"}

@@ -37,6 +37,8 @@ class ItemsFailedError(EdgeRadarError):
 
     def __init__(self, failures: Sequence[ItemFailed], total: int, what: str = "items", done_note: str = "",
                  shown: int | None = 5):
+        if shown is not None and shown < 1:
+            raise ValueError(f"ItemsFailedError: shown must be None or at least 1, got {shown}")
         self.failures = list(failures)
         named = self.failures if shown is None else self.failures[:shown]
         more = f"; and {len(self.failures) - len(named)} more" if len(named) < len(self.failures) else ""

@@ -36,7 +36,7 @@ from .bundle_format import BOX_CODE, DIR_OFFSET, AnchorSpec, decode, direction_b
 # Above this many candidates the rounds' (N, N) tables (N^2 bytes each, N^2 floats while the
 # table is built) would outweigh what they save: the loop goes box by box instead, in memory
 # linear in N. Bundles cap the candidates at pre_nms_max (256 by default).
-ROUNDS_MAX_BOXES = 1024
+ROUNDS_MAX_BOXES = 512
 
 
 def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_out: int) -> np.ndarray:
@@ -57,8 +57,14 @@ def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max
     max_out = operator.index(max_out)
     if max_out < 1:
         raise ValueError(f"rotated_nms: max_out must be at least 1, got {max_out}")
-    order = np.argsort(-np.asarray(scores, dtype=np.float64).reshape(-1), kind="stable")
-    ordered = np.asarray(boxes, dtype=np.float64).reshape(-1, 7)[order]
+    boxes = np.asarray(boxes, dtype=np.float64)
+    scores = np.asarray(scores, dtype=np.float64)
+    if boxes.size == 0:
+        boxes = boxes.reshape(0, 7)
+    if boxes.ndim != 2 or boxes.shape[1] != 7 or scores.shape != (len(boxes),):
+        raise ValueError(f"rotated_nms: boxes must be (N, 7) and scores (N,); got {boxes.shape} and {scores.shape}")
+    order = np.argsort(-scores, kind="stable")
+    ordered = boxes[order]
     if len(order) > ROUNDS_MAX_BOXES:
         kept = _box_by_box(ordered, iou_threshold, max_out)
     else:
@@ -74,17 +80,22 @@ def _in_rounds(ordered: np.ndarray, iou_threshold: float, max_out: int) -> np.nd
     else:
         rivals = np.ones((n, n), dtype=bool)
     rivals = np.triu(rivals, 1)  # rivals[i, j]: j ranks below i and may overlap it
+    blockers = rivals.sum(axis=0)  # per box, its undecided rivals ranked above it (all undecided so far)
     undecided = np.ones(n, dtype=bool)
     kept = np.zeros(n, dtype=bool)
     while undecided.any():
-        sure = undecided & ~(rivals & undecided[:, None]).any(axis=0)
+        sure = undecided & (blockers == 0)
         kept |= sure
         undecided &= ~sure
+        decided = sure.copy()
         first, second = np.nonzero(rivals[sure] & undecided)
         if len(first):
             winners = np.flatnonzero(sure)[first]
             beyond = iou_bev(ordered[winners], ordered[second], pairwise=False) > iou_threshold
             undecided[second[beyond]] = False
+            decided[second[beyond]] = True
+        # counted down as boxes are decided, so a round costs what it decides, not the (N, N) table
+        blockers -= rivals[decided].sum(axis=0)
         ranks = np.flatnonzero(kept)
         if len(ranks) >= max_out and not undecided[:ranks[max_out - 1]].any():
             break  # the first max_out kept boxes are settled; what ranks below cannot change them

@@ -174,3 +174,16 @@ def test_failed_cells_are_named_and_the_others_kept(tiny):
     with pytest.raises(EdgeRadarError, match=r"1 of 2 experiment cells failed \(the others are kept in .*exp; rerun "
                                               r"to retry these\): pointpillars \+ none, seed 1: RuntimeError: worker killed$"):
         _run(out, map_cells=failing_map)
+
+
+def test_every_failed_cell_is_named(tmp_path):
+    def lost_cluster(fn, items, progress):
+        return [RuntimeError("node lost") for _ in items]
+
+    seeds = list(range(7))  # more failures than a frame report names
+    with pytest.raises(EdgeRadarError) as failed:
+        run_experiment("points", tmp_path / "exp", seeds=seeds, sizes=TINY, models=["pointpillars"],
+                       preprocess=["none"], map_cells=lost_cluster)
+    message = str(failed.value)
+    assert message.startswith("7 of 7 experiment cells failed") and "more" not in message
+    assert all(f"pointpillars + none, seed {s}: RuntimeError: node lost" in message for s in seeds)

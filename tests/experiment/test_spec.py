@@ -83,13 +83,3 @@ def test_run_sizes_are_validated():
     with pytest.raises(ConfigError, match="epochs"):
         RunSizes(epochs=0)
 
-
-def test_a_stage_is_read_back_only_while_still_valid(tmp_path):
-    from edgeradar.experiment.cells import _stage
-
-    path = tmp_path / "bench.json"
-    assert _stage(path, lambda: {"frames": 3}) == ({"frames": 3}, True)
-    assert _stage(path, lambda: {"frames": 9}) == ({"frames": 3}, False)  # written before: read back
-    assert _stage(path, lambda: {"frames": 9}, lambda held: held.get("frames") == 9) == ({"frames": 9}, True)
-    path.write_text("[1, 2]")  # not a stage's object (a foreign file): computed again, never trusted
-    assert _stage(path, lambda: {"frames": 4}) == ({"frames": 4}, True)

@@ -97,7 +97,7 @@ def test_measured_device_json_replaces_the_estimate(tiny, tmp_path):
     out = _profile(bundle, "--target", "jetson-orin-nx", "--measured", tmp_path / "bench.json")
     (c,) = out["candidates"]
     assert c["fps"] == 42.0 and c["latency"]["basis"].startswith("measured on the device")
-    assert c["latency"]["basis"].endswith("precision not recorded detector)")  # an older bench JSON says none
+    assert c["latency"]["basis"].endswith("detector precision not recorded)")  # an older bench JSON says none
     assert c["memory_mb"] == 150.0 and c["memory_basis"] == "measured peak RSS"
     (tmp_path / "bad.json").write_text(json.dumps({"bundle": str(bundle), "paths": {"python": {"fps": 1}}}))
     proc = subprocess.run([sys.executable, "-m", "edgeradar.cli", "profile", str(bundle), "--measured",

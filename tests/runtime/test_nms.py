@@ -71,3 +71,10 @@ def test_nms_returns_int64_indices_and_refuses_a_cap_below_one():
             rotated_nms(boxes, np.linspace(1, 0, 20), 0.1, cap)
     with pytest.raises(TypeError):
         rotated_nms(boxes, np.linspace(1, 0, 20), 0.1, 64.0)  # a count, not a float
+
+
+@pytest.mark.parametrize("boxes, scores", [(np.zeros((5, 14)), np.zeros(10)), (np.zeros((5, 7)), np.zeros(3)),
+                                           (np.zeros((5, 9)), np.zeros(5))])
+def test_nms_refuses_boxes_and_scores_that_do_not_pair(boxes, scores):
+    with pytest.raises(ValueError, match=r"boxes must be \(N, 7\) and scores \(N,\); got \(5, \d+\) and"):
+        rotated_nms(boxes, scores, 0.1, 64)
