@@ -138,13 +138,11 @@ def test_train_on_released_cubes_deploy_on_raw_tensors(released_layout, tmp_path
 
 
 def test_cli_names_the_complex_cube_in_one_error_line(tmp_path):
-    import subprocess
-    import sys
+    from .cli_helpers import run_cli
 
     path = tmp_path / "c.npy"
     np.save(path, np.ones((2, 256, 107, 37), dtype=np.complex64))
-    proc = subprocess.run([sys.executable, "-m", "edgeradar.cli", "preprocess", "tensor", str(path),
-                           "--out", str(tmp_path / "out.npy")], capture_output=True, text=True)
+    proc = run_cli("preprocess", "tensor", path, "--out", tmp_path / "out.npy")
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [f"error: {path}: holds complex64 (complex) values; expected real "
                                                 f"linear power (float or integer)"]

@@ -58,11 +58,9 @@ def test_cli_dataset_and_flags(small_tensor_dataset, tmp_path):
 
 
 def test_cli_flag_of_another_method_is_refused(small_tensor_dataset, tmp_path):
-    import subprocess
-    import sys
+    from ..faults.cli_helpers import run_cli
 
-    proc = subprocess.run([sys.executable, "-m", "edgeradar.cli", "preprocess", "tensor", str(small_tensor_dataset),
-                           "--method", "p3dp", "--pfa", "0.1", "--out", str(tmp_path / "x")],
-                          capture_output=True, text=True)
+    proc = run_cli("preprocess", "tensor", small_tensor_dataset, "--method", "p3dp", "--pfa", "0.1",
+                   "--out", tmp_path / "x")
     assert proc.returncode == 2
     assert "--pfa applies to --method cfar, not p3dp" in proc.stderr

@@ -1,13 +1,13 @@
 """edgeradar profile: every bad --eval / --data / --dim input is one error line naming it, exit 2."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import onnx
 import pytest
 from onnx import TensorProto, helper, numpy_helper
+
+from ..faults.cli_helpers import run_cli
 
 GOOD_EVAL = {"bev_ap": 40.0, "ap_3d": 35.0, "nds": 0.45, "by_weather": {"normal": {"bev_ap": 42.0}},
              "adverse": {"bev_ap": 31.0}}
@@ -41,8 +41,7 @@ def graph(tmp_path):
 ])
 def test_bad_profile_inputs_are_one_line_exit_2(graph, args, message):
     d = str(graph.parent)
-    proc = subprocess.run([sys.executable, "-m", "edgeradar.cli", "profile", str(graph), "--json",
-                           *(a.format(d=d) for a in args)], capture_output=True, text=True)
+    proc = run_cli("profile", graph, "--json", *(a.format(d=d) for a in args))
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.startswith("error: ") and message in proc.stderr and proc.stderr.count("\n") == 1
     assert proc.stdout == ""
@@ -53,8 +52,7 @@ def _no_constants(name):
 
 
 def test_json_of_a_bare_onnx_with_an_eval_file_is_strict_with_units(graph):
-    proc = subprocess.run([sys.executable, "-m", "edgeradar.cli", "profile", str(graph), "--json", "--eval",
-                           str(graph.parent / "good.json")], capture_output=True, text=True)
+    proc = run_cli("profile", graph, "--json", "--eval", graph.parent / "good.json")
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout, parse_constant=_no_constants)
     (c,) = out["candidates"]

@@ -1,12 +1,11 @@
 """Hardware targets: the shipped ones load, a path works, every malformed file is one line naming file and key."""
 
-import subprocess
-import sys
-
 import pytest
 
 from edgeradar.errors import ConfigError
 from edgeradar.profile.targets import load_target, shipped_targets
+
+from ..faults.cli_helpers import run_cli
 
 GOOD = (
     'name = "mine"\ndescription = "a test board"\nlatency = "estimate"\n'
@@ -62,8 +61,7 @@ def test_unknown_target_lists_the_shipped_ones():
 def test_cli_prints_one_line_and_exits_2(tmp_path):
     path = tmp_path / "bad.toml"
     path.write_text(GOOD.replace("max_params = 5e6", 'max_params = "5e6"'))
-    proc = subprocess.run([sys.executable, "-m", "edgeradar.cli", "profile", str(tmp_path / "x.onnx"), "--target",
-                           str(path)], capture_output=True, text=True)
+    proc = run_cli("profile", tmp_path / "x.onnx", "--target", path)
     assert proc.returncode == 2
     assert proc.stderr.startswith("error: ") and "budget.max_params must be a number" in proc.stderr
     assert proc.stderr.strip().count("\n") == 0
