@@ -322,8 +322,9 @@ def preprocess_points(
 
 @bench_app.command("speed")
 def bench_speed_cmd(
-    only: str = typer.Option("tensor", "--only", help="tensor (full-size K-Radar tensor), points, or detectors "
-                             "(every model: ONNX vs torch eager, latency against occupied pillars)."),
+    only: str = typer.Option("tensor", "--only", help="tensor (full-size K-Radar tensor), points, detectors "
+                             "(every model: ONNX vs torch eager, latency against occupied pillars), or nms (the "
+                             "runtime's rotated NMS in rounds against box by box)."),
     repeat: int = typer.Option(7, "--repeat", help="Interleaved timed runs per contender (median reported)."),
     exporter: str = typer.Option("auto", "--exporter", help="ONNX exporter: dynamo, torchscript, or auto (the "
                                  "one edgeradar export uses for that graph: dynamo for tensor graphs, torchscript "
@@ -337,12 +338,15 @@ def bench_speed_cmd(
     detector graphs (ONNX against torch eager, and against occupied pillars)."""
     from .export import PREFERRED_EXPORTER
 
+    exporter_given = exporter
     if exporter == "auto":
         exporter = PREFERRED_EXPORTER[{"tensor": "tensor", "points": "points"}.get(only, "model")]
     from .errors import ConfigError
 
     if models and only != "detectors":
         raise ConfigError(f"bench speed: --model applies to --only detectors, not --only {only}")
+    if only == "nms" and exporter_given != "auto":
+        raise ConfigError("bench speed: --exporter does not apply to --only nms (it exports nothing)")
 
     if only == "tensor":
         from .bench.speed import bench_tensor
@@ -356,8 +360,12 @@ def bench_speed_cmd(
         from .bench.speed import bench_detectors
 
         result = bench_detectors(repeat=repeat, seed=seed, models=models, exporter=exporter)
+    elif only == "nms":
+        from .bench.nms import bench_nms
+
+        result = bench_nms(repeat=repeat, seed=seed)
     else:
-        raise ConfigError(f"bench speed: --only expects tensor, points or detectors, got {only!r}")
+        raise ConfigError(f"bench speed: --only expects tensor, points, detectors or nms, got {only!r}")
     if as_json:
         _print_json(result)
         return

@@ -21,6 +21,21 @@ def time_ms(fn: Callable[[], object], repeat: int = 5, warmup: int = 1) -> dict:
     return {"median_ms": statistics.median(times), "min_ms": min(times), "max_ms": max(times), "runs": repeat}
 
 
+def interleaved(contenders: dict, repeat: int, warmup: int = 3) -> dict:
+    """Median / min / max ms of each of ``contenders`` (name -> fn), run in turn A B C A B C ... so that
+    the machine's drift hits all alike."""
+    for _ in range(warmup):
+        for fn in contenders.values():
+            fn()
+    times = {name: [] for name in contenders}
+    for _ in range(repeat):
+        for name, fn in contenders.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append((time.perf_counter() - t0) * 1000)
+    return {name: {"median_ms": statistics.median(t), "min_ms": min(t), "max_ms": max(t)} for name, t in times.items()}
+
+
 def machine_info() -> dict:
     import numpy as np
     import torch

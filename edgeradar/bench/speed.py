@@ -32,20 +32,7 @@ from ..data.axes import kradar_axes
 from ..preprocess.tensor_methods import TENSOR_METHODS, extract_points, tensor_module
 from ..sim import SceneModel, SequenceScene, TensorRenderer, weather_model
 from ..sim.dataset import frame_rng, scene_rng
-from .common import machine_info
-
-
-def _interleaved(contenders: dict, repeat: int, warmup: int = 3) -> dict:
-    for _ in range(warmup):
-        for fn in contenders.values():
-            fn()
-    times = {name: [] for name in contenders}
-    for _ in range(repeat):
-        for name, fn in contenders.items():
-            t0 = time.perf_counter()
-            fn()
-            times[name].append((time.perf_counter() - t0) * 1000)
-    return {name: {"median_ms": statistics.median(t), "min_ms": min(t), "max_ms": max(t)} for name, t in times.items()}
+from .common import interleaved, machine_info
 
 
 def bench_tensor(repeat: int = 7, seed: int = 0, exporter: str = "dynamo", methods=None) -> dict:
@@ -72,7 +59,7 @@ def bench_tensor(repeat: int = 7, seed: int = 0, exporter: str = "dynamo", metho
             contenders[f"{m}/reference"] = lambda m=m: extract_points(drae, axes, m, backend="reference")
             contenders[f"{m}/torch"] = torch_run
             contenders[f"{m}/onnx"] = lambda s=sessions[m]: s.run(None, {"tensor": drae})
-        timings = _interleaved(contenders, repeat)
+        timings = interleaved(contenders, repeat)
     mem = timings["memory_pass"]["median_ms"]
     out = {"benchmark": "speed", "only": "tensor", "shape": list(axes.shape), "exporter": exporter,
            "repeat": repeat, "machine": machine_info(), "memory_pass_ms": mem, "methods": {}}
@@ -143,7 +130,7 @@ def bench_points(repeat: int = 7, seed: int = 0, exporter: str = "dynamo", sizes
                 with torch.inference_mode():
                     module(*tensors)
 
-            t = _interleaved({
+            t = interleaved({
                 "reference": lambda frames=frames: process_frames(frames, method, config, backend="reference"),
                 "torch": torch_run,
                 "onnx": lambda sess=sess, feeds=feeds: sess.run(None, feeds),
@@ -245,7 +232,7 @@ def bench_detectors(repeat: int = 5, seed: int = 0, models=None, occupancy=OCCUP
                 feeds = {"points": pts, "mask": np.ones(len(pts), dtype=bool)}
                 contenders[f"{name}/onnx/{n}"] = lambda s=sess, f=feeds: s.run(None, f)
             contenders[f"{name}/torch"] = torch_run   # after its graphs: OpenMP may keep torch's workers spinning
-        timings = _interleaved(contenders, repeat, warmup=1)
+        timings = interleaved(contenders, repeat, warmup=1)
     mem = timings["memory_pass"]["median_ms"]
     out = {"benchmark": "speed", "only": "detectors", "repeat": repeat, "machine": machine_info(),
            "max_pillars": grid.max_pillars, "points_per_pillar": POINTS_PER_PILLAR, "pillars": counts,

@@ -29,13 +29,14 @@ from .op_profile import profile_bundle
 from .errors import BundleError, EdgeRadarRuntimeError, RuntimeInputError
 from .frames import Frame, FrameHistory, as_real_array, check_frame, pack_frames, unpack_points
 from .pipeline import STAGES, Detections, Pipeline
-from .postprocess import PostProcess, postprocess, rotated_nms, sigmoid
+from .postprocess import NMS_WAYS, PostProcess, postprocess, rotated_nms, sigmoid
 from .providers import PROVIDERS_ENV, THREADS_ENV, resolve_providers, session_options
 from .reference import ReferenceFrame, read_reference, write_reference
 from .strict_json import finite_or_null
 
 __all__ = [
-    "AnchorSpec", "BundleError", "Detections", "EdgeRadarRuntimeError", "Frame", "FrameHistory", "PROVIDERS_ENV",
+    "AnchorSpec", "BundleError", "Detections", "EdgeRadarRuntimeError", "Frame", "FrameHistory", "NMS_WAYS",
+    "PROVIDERS_ENV",
     "Pipeline", "PostProcess", "ReferenceFrame", "RuntimeInputError", "STAGES", "THREADS_ENV", "as_real_array",
     "bench_bundle",
     "bev_corners", "bundle_format", "check_bundle", "check_frame", "convex_intersection_area", "decode",

@@ -39,7 +39,11 @@ from .bundle_format import BOX_CODE, DIR_OFFSET, AnchorSpec, decode, direction_b
 ROUNDS_MAX_BOXES = 512
 
 
-def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_out: int) -> np.ndarray:
+NMS_WAYS = ("auto", "rounds", "box_by_box")  # rotated_nms' ``way``: auto is rounds up to ROUNDS_MAX_BOXES
+
+
+def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max_out: int,
+                way: str = "auto") -> np.ndarray:
     """Greedy NMS on rotated BEV IoU; returns kept indices (int64), highest score first, at most ``max_out``.
 
     Greedy NMS keeps a box unless a kept box ranked above it overlaps it beyond the threshold.
@@ -51,9 +55,11 @@ def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max
     undecided rivals in one vectorised call, which suppresses those beyond the threshold. A
     round settles every crowd of candidates at once, so a detector's frame takes a few calls
     (at most one per kept box, as the box-by-box loop), and only (kept, undecided rival) pairs
-    are clipped. Both ways keep the boxes of greedy NMS over the full IoU matrix (tested);
-    docs/runtime.md has the timings.
+    are clipped. Both ways keep the boxes of greedy NMS over the full IoU matrix (tested); ``way``
+    forces one (:data:`NMS_WAYS`; ``edgeradar bench speed --only nms`` times them side by side).
     """
+    if way not in NMS_WAYS:
+        raise ValueError(f"rotated_nms: way must be one of {', '.join(NMS_WAYS)}, got {way!r}")
     max_out = operator.index(max_out)
     if max_out < 1:
         raise ValueError(f"rotated_nms: max_out must be at least 1, got {max_out}")
@@ -65,7 +71,7 @@ def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max
         raise ValueError(f"rotated_nms: boxes must be (N, 7) and scores (N,); got {boxes.shape} and {scores.shape}")
     order = np.argsort(-scores, kind="stable")
     ordered = boxes[order]
-    if len(order) > ROUNDS_MAX_BOXES:
+    if way == "box_by_box" or (way == "auto" and len(order) > ROUNDS_MAX_BOXES):
         kept = _box_by_box(ordered, iou_threshold, max_out)
     else:
         kept = _in_rounds(ordered, iou_threshold, max_out)

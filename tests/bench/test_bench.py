@@ -124,3 +124,26 @@ def test_detector_table_prints_a_dash_for_a_null_ratio(monkeypatch):
     line = next(ln for ln in res.output.splitlines() if "rtnh" in ln)
     # columns in key order: above_floor..., floor_ms, onnx_ms
     assert [cell.strip() for cell in line.split("│")[1:-1]] == ["rtnh", "-", "10.50", "10.00"]
+
+
+def test_bench_nms_times_both_ways_on_every_layout_and_they_keep_the_same_boxes():
+    from edgeradar.bench.nms import LAYOUTS, bench_nms
+
+    res = runner.invoke(app, ["bench", "speed", "--only", "nms", "--repeat", "1", "--json"])
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.output, parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))
+    assert out["only"] == "nms" and {k.split(" x ")[0] for k in out["methods"]} == set(LAYOUTS)
+    for case in out["methods"].values():
+        assert case["kept"] > 0 and case["rounds_ms"] > 0 and case["box_by_box_ms"] > 0
+        assert case["rounds_vs_box_by_box"] == pytest.approx(case["rounds_ms"] / case["box_by_box_ms"])
+    assert out["methods"]["spread x 256"]["kept"] == out["max_out"]  # spread boxes barely overlap: the cap
+    assert out["methods"]["one crowd x 256"]["kept"] < 5
+    small = bench_nms(repeat=1, cases=(("crowds", 40),))
+    assert list(small["methods"]) == ["crowds x 40"]
+
+
+def test_bench_nms_refuses_an_exporter():
+    from tests.faults.cli_helpers import assert_one_error_line, run_cli
+
+    assert_one_error_line(run_cli("bench", "speed", "--only", "nms", "--exporter", "dynamo"),
+                          "--exporter does not apply to --only nms")

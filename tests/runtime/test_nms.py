@@ -5,7 +5,8 @@ import importlib
 import numpy as np
 import pytest
 
-from edgeradar_runtime import iou_bev, rotated_nms
+from edgeradar.bench.nms import LAYOUTS, candidate_layout
+from edgeradar_runtime import NMS_WAYS, iou_bev, rotated_nms
 
 # the module (the package exports a function of the same name), whose ROUNDS_MAX_BOXES picks the way
 postprocess_module = importlib.import_module("edgeradar_runtime.postprocess")
@@ -26,33 +27,16 @@ def _greedy_over_the_full_matrix(boxes, scores, threshold, max_out):
     return np.asarray(keep, dtype=np.int64)
 
 
-def _boxes(rng, n, layout):
-    size = np.column_stack([rng.uniform(3.5, 5, n), rng.uniform(1.5, 2, n), rng.uniform(1, 2, n)])
-    if layout == "spread":
-        centre = np.column_stack([rng.uniform(0, 70, n), rng.uniform(-16, 16, n)])
-    elif layout == "crowds":  # what a detector gives: candidates around a few objects
-        objects = rng.uniform([5, -15], [70, 15], (8, 2))
-        centre = objects[rng.integers(0, 8, n)] + rng.normal(0, 0.6, (n, 2))
-    elif layout == "chain":  # parked cars nose to tail: every neighbour's circle meets, no IoU reaches 0.1
-        centre = np.column_stack([np.arange(n) * 4.0, np.zeros(n)])
-        return np.column_stack([centre, np.zeros(n), np.full((n, 3), [4.2, 2.0, 1.5]), np.zeros(n)])
-    else:  # one crowd: every pair overlaps
-        centre = rng.normal(20, 0.5, (n, 2))
-    return np.column_stack([centre, rng.uniform(-1, 1, n), size, rng.uniform(-np.pi, np.pi, n)])
-
-
-@pytest.mark.parametrize("layout", ["spread", "crowds", "one crowd", "chain"])
+@pytest.mark.parametrize("layout", LAYOUTS)
 @pytest.mark.parametrize("threshold, max_out", [(0.1, 64), (0.5, 64), (0.1, 3), (0.1, 1), (0.0, 64), (-0.1, 64)])
-@pytest.mark.parametrize("way", ["rounds", "box by box"])
-def test_nms_keeps_what_full_matrix_nms_keeps(layout, threshold, max_out, way, monkeypatch):
-    if way == "box by box":
-        monkeypatch.setattr(postprocess_module, "ROUNDS_MAX_BOXES", 0)
+@pytest.mark.parametrize("way", NMS_WAYS)
+def test_nms_keeps_what_full_matrix_nms_keeps(layout, threshold, max_out, way):
     rng = np.random.default_rng(7)
-    boxes = _boxes(rng, 200, layout)
+    boxes = candidate_layout(rng, 200, layout)
     scores = rng.uniform(0, 1, 200)
     scores[:10] = scores[10]  # ties keep their input order in both
     want = _greedy_over_the_full_matrix(boxes, scores, threshold, max_out)
-    got = rotated_nms(boxes, scores, threshold, max_out)
+    got = rotated_nms(boxes, scores, threshold, max_out, way=way)
     assert len(want) > 0
     np.testing.assert_array_equal(got, want)
 
@@ -64,13 +48,25 @@ def test_nms_of_nothing_and_of_one_box():
 
 
 def test_nms_returns_int64_indices_and_refuses_a_cap_below_one():
-    boxes = _boxes(np.random.default_rng(3), 20, "crowds")
+    boxes = candidate_layout(np.random.default_rng(3), 20, "crowds")
     assert rotated_nms(boxes, np.linspace(1, 0, 20), 0.1, np.int32(5)).dtype == np.int64
     for cap in (0, -1):
         with pytest.raises(ValueError, match=f"max_out must be at least 1, got {cap}"):
             rotated_nms(boxes, np.linspace(1, 0, 20), 0.1, cap)
     with pytest.raises(TypeError):
         rotated_nms(boxes, np.linspace(1, 0, 20), 0.1, 64.0)  # a count, not a float
+    with pytest.raises(ValueError, match="way must be one of auto, rounds, box_by_box, got 'fast'"):
+        rotated_nms(boxes, np.linspace(1, 0, 20), 0.1, 5, way="fast")
+
+
+def test_auto_runs_box_by_box_above_the_rounds_limit(monkeypatch):
+    calls = []
+    monkeypatch.setattr(postprocess_module, "_box_by_box", lambda *a: calls.append("box") or np.zeros(0, np.int64))
+    monkeypatch.setattr(postprocess_module, "_in_rounds", lambda *a: calls.append("rounds") or np.zeros(0, np.int64))
+    n = postprocess_module.ROUNDS_MAX_BOXES
+    for count in (n, n + 1):
+        rotated_nms(np.zeros((count, 7)), np.zeros(count), 0.1, 64)
+    assert calls == ["rounds", "box"]
 
 
 @pytest.mark.parametrize("boxes, scores", [(np.zeros((5, 14)), np.zeros(10)), (np.zeros((5, 7)), np.zeros(3)),
