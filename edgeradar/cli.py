@@ -326,27 +326,28 @@ def bench_speed_cmd(
                              "(every model: ONNX vs torch eager, latency against occupied pillars), or nms (the "
                              "runtime's rotated NMS in rounds against box by box)."),
     repeat: int = typer.Option(7, "--repeat", help="Interleaved timed runs per contender (median reported)."),
-    exporter: str = typer.Option("auto", "--exporter", help="ONNX exporter: dynamo, torchscript, or auto (the "
-                                 "one edgeradar export uses for that graph: dynamo for tensor graphs, torchscript "
-                                 "for point graphs, by measurement)."),
-    seed: int = typer.Option(0, "--seed", help="Scene seed."),
+    exporter: Optional[str] = typer.Option(None, "--exporter", help="ONNX exporter: dynamo, torchscript, or auto "
+                                           "(the one edgeradar export uses for that graph: dynamo for tensor graphs, "
+                                           "torchscript for point graphs, by measurement) [default: auto]. Not "
+                                           "with --only nms."),
+    seed: int = typer.Option(0, "--seed", help="Scene seed (--only nms: the candidate boxes' seed)."),
     models: Optional[list[str]] = typer.Option(None, "--model", help="With --only detectors: only this detector "
                                                "(repeatable; default every registered model)."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON (default: a table)."),
 ) -> None:
-    """Time the preprocessing (numpy reference, torch module and ONNX graph side by side, as ratios) or the
-    detector graphs (ONNX against torch eager, and against occupied pillars)."""
+    """Time the preprocessing (numpy reference, torch module and ONNX graph side by side, as ratios), the
+    detector graphs (ONNX against torch eager, and against occupied pillars) or the runtime's NMS (in rounds
+    against box by box)."""
     from .export import PREFERRED_EXPORTER
-
-    exporter_given = exporter
-    if exporter == "auto":
-        exporter = PREFERRED_EXPORTER[{"tensor": "tensor", "points": "points"}.get(only, "model")]
     from .errors import ConfigError
 
+    if only == "nms" and exporter is not None:
+        raise ConfigError("bench speed: --exporter applies to --only tensor, points or detectors, not --only nms")
+    exporter = exporter or "auto"
+    if exporter == "auto":
+        exporter = PREFERRED_EXPORTER[{"tensor": "tensor", "points": "points"}.get(only, "model")]
     if models and only != "detectors":
         raise ConfigError(f"bench speed: --model applies to --only detectors, not --only {only}")
-    if only == "nms" and exporter_given != "auto":
-        raise ConfigError("bench speed: --exporter does not apply to --only nms (it exports nothing)")
 
     if only == "tensor":
         from .bench.speed import bench_tensor
@@ -369,8 +370,8 @@ def bench_speed_cmd(
     if as_json:
         _print_json(result)
         return
-    table = Table(title=f"bench speed --only {only} (median ms)")
-    keys = sorted({k for v in result["methods"].values() for k in v})
+    table = Table(title=f"bench speed --only {only} (*_ms: median ms)")
+    keys = list(dict.fromkeys(k for v in result["methods"].values() for k in v))  # each section's own order
     table.add_column("method")
     for k in keys:
         table.add_column(k, justify="right")

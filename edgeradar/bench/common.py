@@ -8,6 +8,8 @@ import statistics
 import time
 from typing import Callable
 
+from ..errors import ConfigError
+
 
 def time_ms(fn: Callable[[], object], repeat: int = 5, warmup: int = 1) -> dict:
     """Median / min / max wall time of ``fn()`` in milliseconds over ``repeat`` runs after ``warmup``."""
@@ -24,6 +26,8 @@ def time_ms(fn: Callable[[], object], repeat: int = 5, warmup: int = 1) -> dict:
 def interleaved(contenders: dict, repeat: int, warmup: int = 3) -> dict:
     """Median / min / max ms of each of ``contenders`` (name -> fn), run in turn A B C A B C ... so that
     the machine's drift hits all alike."""
+    if repeat < 1:
+        raise ConfigError(f"bench: --repeat must be at least 1, got {repeat}")
     for _ in range(warmup):
         for fn in contenders.values():
             fn()

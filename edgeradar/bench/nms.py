@@ -12,14 +12,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from edgeradar_runtime import rotated_nms
+from edgeradar_runtime import PostProcess, rotated_nms
 
+from ..export.onnx_export import ParityError
 from .common import interleaved, machine_info
 
+BUNDLE_DEFAULTS = PostProcess()  # what an exported bundle's NMS runs with
 LAYOUTS = ("spread", "crowds", "one crowd", "chain")
-CASES = tuple((layout, 256) for layout in LAYOUTS) + (("chain", 512),)  # 256: bundles' default pre_nms_max
-IOU_THRESHOLD = 0.1   # the bundles' default nms_iou
-MAX_OUT = 64          # the bundles' default post_nms_max
+CASES = tuple((layout, BUNDLE_DEFAULTS.pre_nms_max) for layout in LAYOUTS) + (("chain", 512),)
+
+
+class NMSWaysDisagree(ParityError):
+    """The runtime's two forms of rotated NMS kept different boxes (a bug: they must agree; exit status 1)."""
 
 
 def candidate_layout(rng: np.random.Generator, n: int, layout: str) -> np.ndarray:
@@ -47,13 +51,16 @@ def bench_nms(repeat: int = 7, seed: int = 0, cases=CASES) -> dict:
     for layout, n in cases:
         boxes = candidate_layout(rng, n, layout)
         scores = np.linspace(1, 0, n) if layout == "chain" else rng.uniform(0, 1, n)
-        kept = {way: rotated_nms(boxes, scores, IOU_THRESHOLD, MAX_OUT, way=way) for way in ("rounds", "box_by_box")}
+        def nms(way):
+            return rotated_nms(boxes, scores, BUNDLE_DEFAULTS.nms_iou, BUNDLE_DEFAULTS.post_nms_max, way=way)
+
+        kept = {way: nms(way) for way in ("rounds", "box_by_box")}
         if not np.array_equal(kept["rounds"], kept["box_by_box"]):
-            raise AssertionError(f"bench nms: the two ways kept different boxes on {layout} x {n}")
-        times = interleaved({way: (lambda w=way: rotated_nms(boxes, scores, IOU_THRESHOLD, MAX_OUT, way=w))
-                              for way in kept}, repeat)
+            raise NMSWaysDisagree(f"bench speed --only nms: the two ways kept different boxes on {layout} x {n}")
+        times = interleaved({way: (lambda w=way: nms(w)) for way in kept}, repeat)
         rounds, loop = times["rounds"]["median_ms"], times["box_by_box"]["median_ms"]
-        methods[f"{layout} x {n}"] = {"candidates": n, "kept": int(len(kept["rounds"])), "rounds_ms": rounds,
-                                      "box_by_box_ms": loop, "rounds_vs_box_by_box": rounds / loop}
-    return {"bench": "speed", "only": "nms", "repeat": repeat, "seed": seed, "iou_threshold": IOU_THRESHOLD,
-            "max_out": MAX_OUT, "methods": methods, "machine": machine_info()}
+        methods[f"{layout} x {n}"] = {"rounds_ms": rounds, "box_by_box_ms": loop, "rounds_vs_box_by_box": rounds / loop,
+                                      "kept": int(len(kept["rounds"])), "candidates": n}
+    return {"benchmark": "speed", "only": "nms", "repeat": repeat, "seed": seed,
+            "iou_threshold": BUNDLE_DEFAULTS.nms_iou, "max_out": BUNDLE_DEFAULTS.post_nms_max, "methods": methods,
+            "machine": machine_info()}

@@ -14,15 +14,15 @@ log-log slope of cost against points.
 ``--only detectors``: every registered detector's ONNX graph against torch eager on the
 same frame, and the graph's latency against occupied pillars (:func:`bench_detectors`).
 
+``--only nms``: the runtime's rotated NMS in rounds against box by box (:mod:`.nms`).
+
 Contenders run interleaved (A B C A B C ...) so drift hits all alike; medians are
 reported with ratios to the memory pass and to the reference.
 """
 
 from __future__ import annotations
 
-import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np

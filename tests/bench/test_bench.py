@@ -122,8 +122,8 @@ def test_detector_table_prints_a_dash_for_a_null_ratio(monkeypatch):
     res = runner.invoke(app, ["bench", "speed", "--only", "detectors"], terminal_width=250)
     assert res.exit_code == 0, res.output
     line = next(ln for ln in res.output.splitlines() if "rtnh" in ln)
-    # columns in key order: above_floor..., floor_ms, onnx_ms
-    assert [cell.strip() for cell in line.split("│")[1:-1]] == ["rtnh", "-", "10.50", "10.00"]
+    # columns in the result's own key order: onnx_ms, floor_ms, above_floor...
+    assert [cell.strip() for cell in line.split("│")[1:-1]] == ["rtnh", "10.00", "10.50", "-"]
 
 
 def test_bench_nms_times_both_ways_on_every_layout_and_they_keep_the_same_boxes():
@@ -132,18 +132,36 @@ def test_bench_nms_times_both_ways_on_every_layout_and_they_keep_the_same_boxes(
     res = runner.invoke(app, ["bench", "speed", "--only", "nms", "--repeat", "1", "--json"])
     assert res.exit_code == 0, res.output
     out = json.loads(res.output, parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))
-    assert out["only"] == "nms" and {k.split(" x ")[0] for k in out["methods"]} == set(LAYOUTS)
+    assert out["benchmark"] == "speed" and out["only"] == "nms"
+    assert {k.split(" x ")[0] for k in out["methods"]} == set(LAYOUTS)
     for case in out["methods"].values():
         assert case["kept"] > 0 and case["rounds_ms"] > 0 and case["box_by_box_ms"] > 0
         assert case["rounds_vs_box_by_box"] == pytest.approx(case["rounds_ms"] / case["box_by_box_ms"])
     assert out["methods"]["spread x 256"]["kept"] == out["max_out"]  # spread boxes barely overlap: the cap
     assert out["methods"]["one crowd x 256"]["kept"] < 5
     small = bench_nms(repeat=1, cases=(("crowds", 40),))
-    assert list(small["methods"]) == ["crowds x 40"]
+    assert list(small["methods"]) == ["crowds x 40"] and small["methods"]["crowds x 40"]["candidates"] == 40
+    assert 0 < small["methods"]["crowds x 40"]["kept"] < 40
 
 
-def test_bench_nms_refuses_an_exporter():
+def test_bench_nms_fails_when_the_two_ways_disagree(monkeypatch):
+    import edgeradar.bench.nms as bench_nms_module
+    from edgeradar_runtime import rotated_nms
+
+    def broken(boxes, scores, threshold, max_out, way):
+        kept = rotated_nms(boxes, scores, threshold, max_out, way=way)
+        return kept[:-1] if way == "box_by_box" else kept
+
+    monkeypatch.setattr(bench_nms_module, "rotated_nms", broken)
+    with pytest.raises(bench_nms_module.NMSWaysDisagree, match="the two ways kept different boxes on crowds x 40"):
+        bench_nms_module.bench_nms(repeat=1, cases=(("crowds", 40),))
+
+
+def test_bench_nms_refuses_an_exporter_and_a_repeat_below_one():
     from tests.faults.cli_helpers import assert_one_error_line, run_cli
 
-    assert_one_error_line(run_cli("bench", "speed", "--only", "nms", "--exporter", "dynamo"),
-                          "--exporter does not apply to --only nms")
+    for exporter in ("dynamo", "auto"):
+        assert_one_error_line(run_cli("bench", "speed", "--only", "nms", "--exporter", exporter),
+                              "--exporter applies to --only tensor, points or detectors, not --only nms")
+    assert_one_error_line(run_cli("bench", "speed", "--only", "nms", "--repeat", "0"),
+                          "--repeat must be at least 1, got 0")

@@ -8,7 +8,7 @@ import pytest
 from edgeradar.bench.nms import LAYOUTS, candidate_layout
 from edgeradar_runtime import NMS_WAYS, iou_bev, rotated_nms
 
-# the module (the package exports a function of the same name), whose ROUNDS_MAX_BOXES picks the way
+# the module (the package exports a function of the same name): its ROUNDS_MAX_BOXES and the two ways
 postprocess_module = importlib.import_module("edgeradar_runtime.postprocess")
 
 
@@ -67,6 +67,10 @@ def test_auto_runs_box_by_box_above_the_rounds_limit(monkeypatch):
     for count in (n, n + 1):
         rotated_nms(np.zeros((count, 7)), np.zeros(count), 0.1, 64)
     assert calls == ["rounds", "box"]
+    calls.clear()  # a way named is the way run, whatever the count
+    rotated_nms(np.zeros((1, 7)), np.zeros(1), 0.1, 64, way="box_by_box")
+    rotated_nms(np.zeros((n + 1, 7)), np.zeros(n + 1), 0.1, 64, way="rounds")
+    assert calls == ["box", "rounds"]
 
 
 @pytest.mark.parametrize("boxes, scores", [(np.zeros((5, 14)), np.zeros(10)), (np.zeros((5, 7)), np.zeros(3)),
