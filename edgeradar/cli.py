@@ -343,8 +343,7 @@ def bench_speed_cmd(
 
     if only == "nms" and exporter is not None:
         raise ConfigError("bench speed: --exporter applies to --only tensor, points or detectors, not --only nms")
-    exporter = exporter or "auto"
-    if exporter == "auto":
+    if exporter in (None, "auto"):
         exporter = PREFERRED_EXPORTER[{"tensor": "tensor", "points": "points"}.get(only, "model")]
     if models and only != "detectors":
         raise ConfigError(f"bench speed: --model applies to --only detectors, not --only {only}")

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from edgeradar_runtime import PostProcess, rotated_nms
+from edgeradar_runtime import NMS_WAYS, PostProcess, rotated_nms
 
 from ..export.onnx_export import ParityError
 from .common import interleaved, machine_info
@@ -54,7 +54,7 @@ def bench_nms(repeat: int = 7, seed: int = 0, cases=CASES) -> dict:
         def nms(way):
             return rotated_nms(boxes, scores, BUNDLE_DEFAULTS.nms_iou, BUNDLE_DEFAULTS.post_nms_max, way=way)
 
-        kept = {way: nms(way) for way in ("rounds", "box_by_box")}
+        kept = {way: nms(way) for way in NMS_WAYS if way != "auto"}
         if not np.array_equal(kept["rounds"], kept["box_by_box"]):
             raise NMSWaysDisagree(f"bench speed --only nms: the two ways kept different boxes on {layout} x {n}")
         times = interleaved({way: (lambda w=way: nms(w)) for way in kept}, repeat)

@@ -100,21 +100,22 @@ def adopt_legacy_folder(spec: CellSpec, work_dir: str | Path) -> Path | None:
     cells = target.parent
     if target.exists() or not cells.is_dir():
         return None
-    at_sizes = {spec.folder_prefix() + dataclasses.replace(spec, bench_frames=f, bench_warmup=w).legacy_config_hash()
+    at_sizes = {dataclasses.replace(spec, bench_frames=f, bench_warmup=w).legacy_folder_name()
                 for f, w in ((spec.bench_frames, spec.bench_warmup), *EARLIER_BENCH_SIZES)}
     finished, interrupted = [], []
     for folder in sorted(p for p in cells.glob(spec.folder_prefix() + "*") if p.is_dir()):
-        held = _held_spec(_read_json(folder / CELL_FILE))
+        record = _read_json(folder / CELL_FILE)
+        held = _held_spec(record)
         if held is None:
             if folder.name in at_sizes and not (folder / CELL_FILE).exists():
-                interrupted.append(folder)
-        elif held.identity() == spec.identity() and folder.name == held.folder_prefix() + held.legacy_config_hash():
-            finished.append((held != spec, folder))
-    chosen = min(finished)[1] if finished else (interrupted[0] if interrupted else None)
+                interrupted.append((folder, None))
+        elif held.identity() == spec.identity() and folder.name == held.legacy_folder_name():
+            finished.append((held != spec, folder, record))
+    chosen = min(finished)[1:] if finished else (interrupted[0] if interrupted else None)
     if chosen is None:
         return None
-    chosen.rename(target)
-    record = _read_json(target / CELL_FILE)
+    folder, record = chosen
+    folder.rename(target)
     if record is not None:
         write_json(target / CELL_FILE, {**record, "folder": str(target), "config_hash": spec.config_hash()})
     return target

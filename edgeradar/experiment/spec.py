@@ -205,5 +205,9 @@ class CellSpec:
     def folder_name(self) -> str:
         return self.folder_prefix() + self.config_hash()
 
+    def legacy_folder_name(self) -> str:
+        """The name this cell's folder had while the benchmark's sizes were in the hash."""
+        return self.folder_prefix() + self.legacy_config_hash()
+
     def __str__(self) -> str:
         return f"{self.model} + {self.preprocess}, seed {self.seed}"

@@ -111,12 +111,15 @@ def _bev_overlap(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
+def overlap_iou(inter: np.ndarray, area_a: np.ndarray, area_b: np.ndarray) -> np.ndarray:
+    """IoU of paired boxes from their intersection areas and their own BEV areas (l * w)."""
+    return inter / np.maximum(area_a + area_b - inter, _EPS)
+
+
 def iou_bev(a: np.ndarray, b: np.ndarray, pairwise: bool = True) -> np.ndarray:
     """Rotated BEV IoU: ``(len(a), len(b))`` when ``pairwise``, else element-wise."""
     pa, pb, shape = _pairs(a, b, pairwise)
-    inter = _bev_overlap(pa, pb)
-    union = pa[:, 3] * pa[:, 4] + pb[:, 3] * pb[:, 4] - inter
-    return (inter / np.maximum(union, _EPS)).reshape(shape)
+    return overlap_iou(_bev_overlap(pa, pb), pa[:, 3] * pa[:, 4], pb[:, 3] * pb[:, 4]).reshape(shape)
 
 
 def iou_3d(a: np.ndarray, b: np.ndarray, pairwise: bool = True) -> np.ndarray:

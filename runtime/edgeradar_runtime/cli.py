@@ -18,7 +18,7 @@ import os
 import sys
 from pathlib import Path
 
-from .bench import DEFAULT_FRAMES, DEFAULT_WARMUP
+from .bench import DEFAULT_FRAMES, DEFAULT_WARMUP, bench_bundle
 from .errors import EdgeRadarRuntimeError, RuntimeInputError
 from .strict_json import finite_or_null
 
@@ -183,8 +183,6 @@ def _dispatch(args) -> int:
             _print_run(result)
         return 0
     if args.command == "bench":
-        from .bench import bench_bundle
-
         if args.profile_dir is not None and args.profile_dir is not TEMP_FOLDER:
             from .op_profile import check_profile_dir
 

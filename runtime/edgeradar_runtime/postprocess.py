@@ -28,7 +28,7 @@ import operator
 
 import numpy as np
 
-from .boxes import circles_meet, iou_bev
+from .boxes import bev_corners, circles_meet, convex_intersection_area, iou_bev, overlap_iou
 # the box coding is part of the bundle format; re-exported here for older imports
 from .bundle_format import BOX_CODE, DIR_OFFSET, AnchorSpec, decode, direction_bin, encode  # noqa: F401
 
@@ -75,7 +75,7 @@ def rotated_nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float, max
         kept = _box_by_box(ordered, iou_threshold, max_out)
     else:
         kept = _in_rounds(ordered, iou_threshold, max_out)
-    return order[kept].astype(np.int64)
+    return order[kept].astype(np.int64, copy=False)
 
 
 def _in_rounds(ordered: np.ndarray, iou_threshold: float, max_out: int) -> np.ndarray:
@@ -87,6 +87,9 @@ def _in_rounds(ordered: np.ndarray, iou_threshold: float, max_out: int) -> np.nd
         rivals = np.ones((n, n), dtype=bool)
     rivals = np.triu(rivals, 1)  # rivals[i, j]: j ranks below i and may overlap it
     blockers = rivals.sum(axis=0)  # per box, its undecided rivals ranked above it (all undecided so far)
+    # every pair clipped is a rival pair, whose circles meet (below a 0 threshold also far pairs, which clip
+    # to the 0 iou_bev gives them): corners and areas once, not once per pair as iou_bev would
+    corners, area = bev_corners(ordered), ordered[:, 3] * ordered[:, 4]
     undecided = np.ones(n, dtype=bool)
     kept = np.zeros(n, dtype=bool)
     while undecided.any():
@@ -97,7 +100,8 @@ def _in_rounds(ordered: np.ndarray, iou_threshold: float, max_out: int) -> np.nd
         first, second = np.nonzero(rivals[sure] & undecided)
         if len(first):
             winners = np.flatnonzero(sure)[first]
-            beyond = iou_bev(ordered[winners], ordered[second], pairwise=False) > iou_threshold
+            inter = convex_intersection_area(corners[winners], corners[second])
+            beyond = overlap_iou(inter, area[winners], area[second]) > iou_threshold
             undecided[second[beyond]] = False
             decided[second[beyond]] = True
         # counted down as boxes are decided, so a round costs what it decides, not the (N, N) table

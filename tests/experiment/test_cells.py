@@ -24,7 +24,7 @@ def _finished(work_dir, spec, name=None):
 
 
 def _old_name(spec):
-    return spec.folder_prefix() + spec.legacy_config_hash()
+    return spec.legacy_folder_name()
 
 
 def test_the_old_hash_is_the_one_cells_were_named_by_before():

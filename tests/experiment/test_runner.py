@@ -97,7 +97,7 @@ def test_a_folder_named_by_the_old_hash_is_adopted_not_trained_again(tiny, monke
     out, first = tiny
     for cell in sorted((out / "cells").glob(f"*/{CELL_FILE}")):
         spec = CellSpec(**json.loads(cell.read_text())["spec"])
-        cell.parent.rename(cell.parent.with_name(spec.folder_prefix() + spec.legacy_config_hash()))
+        cell.parent.rename(cell.parent.with_name(spec.legacy_folder_name()))
     monkeypatch.setattr(edgeradar.train, "train", _no_training)
     again = _run(out)
     assert again["cells_cached"] == 2

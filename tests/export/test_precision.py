@@ -14,14 +14,14 @@ from edgeradar.export.calibration import calibration_folder, calibration_frames
 from edgeradar.export.onnx_export import ExportError, ParityError
 from edgeradar.export.parity import matched_boxes
 from edgeradar.export.precision import PRECISION_METHODS
-
-# onnxruntime's quantized op types: none may appear in a preprocessing graph
-QUANTIZED_OPS = ("QuantizeLinear", "DequantizeLinear", "QLinearConv", "QLinearMatMul", "ConvInteger",
-                 "MatMulInteger", "DynamicQuantizeLinear")
 from edgeradar_runtime import BundleError, Pipeline, check_bundle, clib
 from edgeradar_runtime.bundle_format import DEFAULT_PRECISION, PRECISIONS, bundle_precision, validate_manifest
 
 from ..faults.cli_helpers import assert_one_error_line, run_cli
+
+# onnxruntime's quantized op types: none may appear in a preprocessing graph
+QUANTIZED_OPS = ("QuantizeLinear", "DequantizeLinear", "QLinearConv", "QLinearMatMul", "ConvInteger",
+                 "MatMulInteger", "DynamicQuantizeLinear")
 
 
 # ---------------------------------------------------------------------------------------- fast: option errors
