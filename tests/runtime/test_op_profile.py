@@ -69,13 +69,16 @@ def test_profile_writes_both_graphs_profiles_and_their_shares(runtime_tensor_bun
 def test_bench_profile_dir_without_a_folder_uses_a_temporary_one(runtime_point_bundle, capsys, monkeypatch,
                                                                  tmp_path):
     monkeypatch.chdir(tmp_path)
+    system_temp = tmp_path / "system-temp"   # the test's own, so no run leaves a folder in the real one
+    system_temp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(system_temp))
     code = main(["bench", str(runtime_point_bundle), "--frames", "2", "--warmup", "1", "--no-c", "--profile-dir",
                  "--json"])
     assert code == 0
     r = json.loads(capsys.readouterr().out)
     assert r["paths"]["python"]["boxes"] >= 0 and r["profile"]["memory_pass_ms"] is None   # the bench as before
     folder = Path(r["profile"]["dir"])
-    assert folder.parent == Path(tempfile.gettempdir()) and list(tmp_path.iterdir()) == []
+    assert folder.parent == system_temp and list(tmp_path.iterdir()) == [system_temp]
     assert all(Path(g["file"]).is_file() for g in r["profile"]["graphs"].values())
     code = main(["bench", str(runtime_point_bundle), "--frames", "1", "--warmup", "0", "--no-c", "--profile-dir",
                  str(folder)])
