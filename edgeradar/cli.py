@@ -795,7 +795,7 @@ def eval_boxes(
 
 def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int], quick: bool,
                 models: Optional[list[str]], preprocess: Optional[list[str]], figures: Optional[Path], force: bool,
-                as_json: bool, scale) -> None:
+                as_json: bool, scale, retime: bool = False) -> None:
     from .experiment import FULL_SEEDS, FULL_SIZES, QUICK_SEEDS, QUICK_SIZES, run_experiment
     from .scale.cells import CellMapper
     from .experiment.spec import table_rows
@@ -812,7 +812,7 @@ def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int
     with progress_bar(f"experiment {table}", cells, enabled=not as_json) as adv:
         result = run_experiment(table, out, seeds=range(n_seeds), sizes=(QUICK_SIZES if quick else FULL_SIZES)[table],
                                 data=data, models=models, preprocess=preprocess, progress=adv,
-                                map_cells=CellMapper(scale))
+                                map_cells=CellMapper(scale), retime=retime)
     if figures is not None:
         from .figures import write_experiment_figures  # engineer fig14's module (contract 3)
 
@@ -822,7 +822,8 @@ def _experiment(table: str, out: Path, data: Optional[Path], seeds: Optional[int
         return
     Console(width=max(console.width, 170)).print(rich_table(result))  # 16 columns: never cut, a narrow terminal wraps
     console.print("claims of the paper on these data:\n" + claims_text(result, markdown=False), markup=False)
-    retimed = f", {result['cells_retimed']} timed again (other benchmark sizes)" if result["cells_retimed"] else ""
+    retimed = (f", {result['cells_retimed']} timed again (--retime, other benchmark sizes, or timed by another "
+               f"runtime or machine)" if result["cells_retimed"] else "")
     console.print(f"{result['cells']} cells ({result['cells_cached']} read back from the cache{retimed}) in "
                   f"{result['wall_seconds'] / 60:.1f} min; {out / 'rows.json'}, {out / 'table.md'}"
                   + (f"; figures in {figures}" if figures is not None else ""), markup=False)
@@ -847,6 +848,9 @@ def _experiment_options(table: str):
                                                        "(repeatable)."),
         figures: Optional[Path] = typer.Option(None, "--figures", help="Also write the figures (PNG) to this folder."),
         force: bool = typer.Option(False, "--force", help="Replace an existing --figures folder."),
+        retime: bool = typer.Option(False, "--retime", help="Time every row's bundle again (training, evaluation, "
+                                    "export and counts read back): for a quieter machine. A timing made by another "
+                                    "runtime or machine is made again without it."),
         workers: Optional[int] = typer.Option(None, "--workers", help="Cells run at once. Default: 1 on this "
                                               "machine, so each cell's FPS is measured with the machine to itself; "
                                               "with --ray the Ray CPUs. N > 1 runs N cells at once (worker "
@@ -857,7 +861,7 @@ def _experiment_options(table: str):
         as_json: bool = typer.Option(False, "--json", help="Print the result as one JSON object."),
     ) -> None:
         _experiment(table, out, data, seeds, quick, models, preprocess, figures, force, as_json,
-                    _scale(workers, ray, ray_address, for_experiment=True))
+                    _scale(workers, ray, ray_address, for_experiment=True), retime)
     return command
 
 

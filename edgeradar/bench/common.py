@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import platform
 import statistics
 import time
 from typing import Callable
@@ -41,17 +39,8 @@ def interleaved(contenders: dict, repeat: int, warmup: int = 3) -> dict:
 
 
 def machine_info() -> dict:
-    import numpy as np
+    """The runtime's timing environment (versions, source hash, machine) plus torch's version and threads."""
     import torch
+    from edgeradar_runtime import timing_environment
 
-    info = {
-        "python": platform.python_version(), "platform": platform.platform(), "cpus": os.cpu_count(),
-        "numpy": np.__version__, "torch": torch.__version__, "torch_threads": torch.get_num_threads(),
-    }
-    try:
-        import onnxruntime as ort
-
-        info["onnxruntime"] = ort.__version__
-    except ImportError:  # pragma: no cover
-        pass
-    return info
+    return {**timing_environment(), "torch": torch.__version__, "torch_threads": torch.get_num_threads()}

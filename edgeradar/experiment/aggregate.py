@@ -79,6 +79,7 @@ def aggregate_rows(cells: Iterable[dict], order: Sequence[tuple[str, str]]) -> l
         row["seeds"] = [c["seed"] for c in group]
         row["fps_basis"] = measured[0]["fps_basis"] if measured else None
         row["macs_frame"] = measured[0]["macs_frame"] if measured else None
+        row["timed_with"] = measured[0].get("timed_with") if measured else None
         rows.append(row)
     for row in rows:
         row["differences"] = _differences(row, [r for r in rows if r["model"] == row["model"] and r is not row])

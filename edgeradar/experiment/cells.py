@@ -7,7 +7,9 @@ interrupted cell resumes at the stage it was in (training at its last complete e
 finished cell (``cell.json``) is read back without running anything. The benchmark's sizes are
 not in the hash (:data:`~.spec.MEASUREMENT_FIELDS`): a finished cell asked for other ones reads
 its training, evaluation, bundle and counts back and times the bundle again
-(``"retimed"`` in its result). A folder named by the hash of earlier versions, which held the
+(``"retimed"`` in its result). So does a cell timed by another runtime (version or source), library or
+machine (``timed_with``, the benchmark's :func:`edgeradar_runtime.timing_environment`), and every
+measured cell when the run asks to ``retime``. A folder named by the hash of earlier versions, which held the
 benchmark's sizes, is renamed to the current name (:func:`adopt_legacy_folder`), so upgrading
 trains no finished cell again (an interrupted one is found at the run's sizes or at the sizes
 those versions ran by default). Cells share only the
@@ -48,7 +50,7 @@ CELL_FILE = "cell.json"
 ACCURACY = ("bev_ap", "ap_3d", "ap_adverse", "nds")  # each seed's, on the test split
 METRICS = ACCURACY + ("fps", "ens", "params", "macs")  # a row's numbers
 # what the exported bundle gives, the same at every seed (same graphs, other weights): measured by one cell per row
-SEED_INDEPENDENT = ("fps", "params", "macs", "macs_frame", "fps_basis")
+SEED_INDEPENDENT = ("fps", "params", "macs", "macs_frame", "fps_basis", "timed_with")
 FPS_BASIS = ("edgeradar_runtime.bench.bench_bundle on this machine: the exported bundle through the Python runtime "
              "(numpy + onnxruntime, CPU provider; preprocessing graph, detector graph, decoding and NMS), FPS = timed "
              "frames / sum of their wall times")
@@ -77,14 +79,26 @@ def _held_spec(result: dict | None) -> CellSpec | None:
     return CellSpec(**spec)
 
 
-def read_cell(spec: CellSpec, work_dir: str | Path) -> dict | None:
-    """The finished cell's result, or None when it has not finished (or was made by another spec). A cell
-    that times nothing (``measure`` false) does not depend on the benchmark's sizes."""
+def read_cell(spec: CellSpec, work_dir: str | Path, retime: bool = False) -> dict | None:
+    """The finished cell's result, or None when it has not finished (or was made by another spec), or when
+    its timing is to be made again: asked (``retime``), at other benchmark sizes, or by another runtime,
+    library or machine than this process's (``timed_with`` against
+    :func:`edgeradar_runtime.timing_environment`). A cell that times nothing (``measure`` false) depends
+    on none of these."""
     result = _read_json(cell_folder(spec, work_dir) / CELL_FILE)
     held = _held_spec(result)
     if held is None or held.identity() != spec.identity():
         return None
-    return result if held == spec or not spec.measure else None
+    if not spec.measure:
+        return result
+    return result if held == spec and not retime and _timed_here(result.get("timed_with")) else None
+
+
+def _timed_here(timed_with) -> bool:
+    """Whether a timing recorded as made with ``timed_with`` was made by this runtime on this machine."""
+    from edgeradar_runtime import timing_environment
+
+    return timed_with == timing_environment()
 
 
 def adopt_legacy_folder(spec: CellSpec, work_dir: str | Path) -> Path | None:
@@ -175,26 +189,29 @@ def _count(bundle: Path) -> dict:
     return {"params": det.params, "macs": det.macs, "macs_frame": det.frame}
 
 
-def _measure(folder: Path, spec: CellSpec) -> tuple[dict, bool]:
+def _measure(folder: Path, spec: CellSpec, retime: bool = False) -> tuple[dict, bool]:
     """Export the checkpoint, time the bundle through the runtime, count the detector (each stage kept);
-    True when this call timed the bundle again (an earlier timing at other sizes was there)."""
+    True when this call timed the bundle again (an earlier timing was there: at other sizes, by another
+    runtime or machine, or ``retime``)."""
     from ..export.bundle import export_bundle
 
     bundle = folder / "bundle"
     if not (bundle / "manifest.json").is_file():
         export_bundle(folder / "model.pt", bundle, force=True, parity_seeds=(0,), reference_frames=0)
     timed_before = (folder / "bench.json").is_file()
-    bench, timed = _stage(folder / "bench.json", lambda: _bench(spec, bundle), lambda held: (
-        held.get("frames"), held.get("warmup")) == (spec.bench_frames, spec.bench_warmup))
+    bench, timed = _stage(folder / "bench.json", lambda: _bench(spec, bundle), lambda held: not retime and (
+        held.get("frames"), held.get("warmup")) == (spec.bench_frames, spec.bench_warmup)
+        and _timed_here(held.get("machine")))
     counted, _ = _stage(folder / "count.json", lambda: _count(bundle))
-    return {"fps": bench["paths"]["python"]["fps"], **counted,
+    return {"fps": bench["paths"]["python"]["fps"], **counted, "timed_with": bench["machine"],
             "fps_basis": f"{FPS_BASIS}; input: {bench['input']['source']}"}, timed and timed_before
 
 
-def run_cell(spec: CellSpec, work_dir: str | Path) -> dict:
-    """Run (or read back) one cell; returns its result (``cell.json``)."""
+def run_cell(spec: CellSpec, work_dir: str | Path, retime: bool = False) -> dict:
+    """Run (or read back) one cell; returns its result (``cell.json``). ``retime``: a measured cell times
+    its bundle again even where its timing is current (training, evaluation, export, counts read back)."""
     adopt_legacy_folder(spec, work_dir)
-    done = read_cell(spec, work_dir)
+    done = read_cell(spec, work_dir, retime)
     if done is not None:
         return {**done, "cached": True, "retimed": False}
     folder = cell_folder(spec, work_dir)
@@ -203,7 +220,7 @@ def run_cell(spec: CellSpec, work_dir: str | Path) -> dict:
     cache = Path(work_dir) / POINTS_CACHE
     training = _train(spec, folder, cache)
     ev, _ = _stage(folder / "eval.json", lambda: _evaluate(spec, folder, cache))
-    measured, retimed = _measure(folder, spec) if spec.measure else (dict.fromkeys(SEED_INDEPENDENT), False)
+    measured, retimed = _measure(folder, spec, retime) if spec.measure else (dict.fromkeys(SEED_INDEPENDENT), False)
     normal = (ev.get("by_weather") or {}).get("normal")
     adverse = ev.get("adverse")
     result = {
@@ -219,5 +236,5 @@ def run_cell(spec: CellSpec, work_dir: str | Path) -> dict:
         "seconds": time.perf_counter() - t0,
     }
     write_json(folder / CELL_FILE, result)
-    # retimed: an earlier run timed this cell's bundle at other sizes, this one timed it again
+    # retimed: an earlier run timed this cell's bundle (other sizes, runtime or machine; or asked), this one again
     return {**result, "cached": False, "retimed": retimed}

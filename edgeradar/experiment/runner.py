@@ -99,11 +99,12 @@ def _describe_data(identity: dict, train: Path, test: Path) -> str:
 def run_experiment(table: str, out: str | Path, *, seeds: Sequence[int] = (0, 1, 2), sizes: RunSizes = RunSizes(),
                    data: str | Path | None = None, models: list[str] | None = None,
                    preprocess: list[str] | None = None, map_cells: Callable = sequential_map,
-                   progress: Callable[..., None] | None = None) -> dict:
+                   progress: Callable[..., None] | None = None, retime: bool = False) -> dict:
     """Run (or resume) the ``table`` experiment in ``out``; returns the result (also ``out/rows.json``).
 
     ``progress(n, **fields)`` is called with ``n = 0`` and ``now=..`` while the data is made and
     each cell starts, and with ``n = 1`` as each cell finishes (``len(seeds) x rows`` in all).
+    ``retime``: time every row's bundle again (its measured cell), reading the rest back.
     """
     t0 = time.perf_counter()
     rows = table_rows(table, models, preprocess)  # unknown names are refused before anything runs
@@ -119,7 +120,7 @@ def run_experiment(table: str, out: str | Path, *, seeds: Sequence[int] = (0, 1,
     fingerprints = data_fingerprints(train, test, sorted({p for _, p in rows}), out, progress)
     specs = [CellSpec.build(table, m, p, seed, sizes, train, test, fingerprints[p], measure=seed == seeds[0])
              for seed in seeds for m, p in rows]  # seed-major: the first seed's table is complete first
-    cells = map_cells(functools.partial(run_cell, work_dir=out), specs, progress)
+    cells = map_cells(functools.partial(run_cell, work_dir=out, retime=retime), specs, progress)
     # a pool map puts a failure in the cell's place (ours an ItemFailed, another map maybe its exception);
     # finished cells stay cached for the rerun
     raise_failures([_as_failure(i, spec, cell) for i, (spec, cell) in enumerate(zip(specs, cells))],

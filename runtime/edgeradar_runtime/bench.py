@@ -15,7 +15,9 @@ and the real-time work read (the shape is fixed in docs/runtime.md). For each pa
 - ``peak_rss_mb``: the peak resident memory of the process while the path opened the bundle
   and ran (Linux: the high-water mark is reset before each path through
   ``/proc/self/clear_refs``; elsewhere the process peak so far, said in ``peak_rss_scope``);
-- ``boxes``: boxes over all timed frames.
+- ``boxes``: boxes over all timed frames;
+- ``machine``: the runtime (version and a hash of its source), libraries and machine that ran it
+  (:func:`~.environment.timing_environment`), so a cached timing can tell it was made by another.
 
 Inputs: the bundle's reference frames when it holds some (cycled; point frames shifted in
 time so that timestamps keep increasing), otherwise synthetic frames of the manifest's
@@ -36,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from .bundle_format import bundle_precision, read_manifest
+from .environment import timing_environment
 from .errors import RuntimeInputError
 from .native import c_pipeline_class, open_c_pipeline
 from .pipeline import STAGES, Pipeline
@@ -198,7 +201,7 @@ def bench_bundle(bundle: str | Path, frames: int = DEFAULT_FRAMES, warmup: int =
                       "history_frames": pre["frames"]}) | {"source": source},
            "memory_pass_ms": float(np.median(memory_pass)) if memory_pass else None,
            "peak_rss_scope": "path" if scoped else "process",
-           "paths": paths}
+           "machine": timing_environment(), "paths": paths}
     if c_class is None:
         out["c_unavailable"] = reason
     return out

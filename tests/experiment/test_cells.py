@@ -9,6 +9,7 @@ from edgeradar.experiment import QUICK_SIZES
 from edgeradar.experiment.cells import CELL_FILE, _stage, adopt_legacy_folder, cell_folder, read_cell
 from edgeradar.experiment.spec import EARLIER_BENCH_SIZES, CellSpec
 from edgeradar.models.registry import MODELS
+from edgeradar_runtime import timing_environment
 
 
 def _spec(**changes):
@@ -16,10 +17,13 @@ def _spec(**changes):
     return dataclasses.replace(spec, **changes)
 
 
-def _finished(work_dir, spec, name=None):
+def _finished(work_dir, spec, name=None, timed_with="here"):
+    """A finished cell's folder; ``timed_with`` "here": timed by this runtime on this machine."""
     folder = work_dir / "cells" / (name or spec.folder_name())
-    folder.mkdir(parents=True)
-    (folder / CELL_FILE).write_text(json.dumps({"spec": spec.to_dict(), "folder": str(folder), "bev_ap": 12.5}))
+    folder.mkdir(parents=True, exist_ok=True)
+    timed_with = timing_environment() if timed_with == "here" else timed_with
+    (folder / CELL_FILE).write_text(json.dumps({"spec": spec.to_dict(), "folder": str(folder), "bev_ap": 12.5,
+                                                "timed_with": timed_with if spec.measure else None}))
     return folder
 
 
@@ -46,6 +50,18 @@ def test_a_finished_cell_is_read_back_and_other_sizes_only_matter_where_it_times
     unmeasured = dataclasses.replace(spec, measure=False)
     _finished(tmp_path, unmeasured)
     assert read_cell(dataclasses.replace(unmeasured, bench_warmup=7), tmp_path)["bev_ap"] == 12.5
+    assert read_cell(unmeasured, tmp_path, retime=True)["bev_ap"] == 12.5  # it times nothing to time again
+
+
+def test_a_finished_cell_timed_by_another_runtime_or_asked_to_retime_is_timed_again(tmp_path):
+    spec = _spec()
+    _finished(tmp_path, spec)
+    assert read_cell(spec, tmp_path)["bev_ap"] == 12.5
+    assert read_cell(spec, tmp_path, retime=True) is None
+    for other in ({**timing_environment(), "runtime_source_sha256": "0" * 64}, {**timing_environment(), "cpus": 64},
+                  None):   # another runtime's source, another machine, a version that recorded nothing
+        _finished(tmp_path, spec, timed_with=other)
+        assert read_cell(spec, tmp_path) is None, other
 
 
 def test_a_cell_json_that_is_not_this_cells_is_not_read_back(tmp_path):

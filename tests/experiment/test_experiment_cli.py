@@ -60,3 +60,20 @@ def test_a_figures_path_the_figures_would_refuse_is_refused_before_the_run(tmp_p
     assert proc.returncode == 2, proc.stderr
     assert message in proc.stderr and proc.stderr.strip().count("\n") == 0
     assert not (tmp_path / "exp").exists()
+
+
+@pytest.mark.parametrize("flag, retime", [([], False), (["--retime"], True)])
+def test_retime_reaches_the_run(tmp_path, monkeypatch, flag, retime):
+    import edgeradar.experiment
+
+    asked = {}
+
+    def capture(table, out, **kwargs):
+        asked.update(table=table, retime=kwargs["retime"])
+        raise KeyboardInterrupt   # stop before anything runs; the CLI's Ctrl-C path exits 130
+
+    monkeypatch.setattr(edgeradar.experiment, "run_experiment", capture)
+    result = CliRunner().invoke(app, ["experiment", "points", "--quick", "--out", str(tmp_path / "exp"), *flag])
+    assert asked == {"table": "points", "retime": retime}
+    assert "--retime" in CliRunner().invoke(app, ["experiment", "points", "--help"]).output
+    assert result.exit_code == 130

@@ -13,6 +13,7 @@ from edgeradar.experiment import RunSizes, run_experiment
 from edgeradar.experiment.cells import CELL_FILE, run_cell
 from edgeradar.experiment.spec import CellSpec
 from edgeradar.experiment.runner import ROWS_FILE, TABLE_FILE, sequential_map
+from edgeradar_runtime import timing_environment
 
 # three sequences: normal, overcast, fog (adverse); one epoch of a reduced PointPillars
 TINY = RunSizes(train_sequences=3, train_frames_per_sequence=2, test_sequences=3, test_frames_per_sequence=2,
@@ -92,6 +93,51 @@ def test_other_benchmark_sizes_time_the_bundle_again_and_train_nothing(tiny, mon
     assert {name: _mtimes(folders, name) for name in kept} == kept  # trained, evaluated, exported, counted once
 
 
+def _measured_folder(out):
+    (folder,) = [p.parent for p in (out / "cells").glob("*/bench.json")]
+    return folder
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("made_by", ["another runtime source", "a version that recorded none"])
+def test_a_timing_made_by_another_runtime_is_made_again_and_nothing_trained(tiny, monkeypatch, made_by):
+    out, first = tiny
+    folder = _measured_folder(out)
+    folders = sorted(p.parent for p in (out / "cells").glob(f"*/{CELL_FILE}"))
+    kept = {name: _mtimes(folders, name) for name in ("eval.json", "model.pt", "count.json", "bundle/manifest.json")}
+    current = timing_environment()
+    for name, key in ((CELL_FILE, "timed_with"), ("bench.json", "machine")):   # as an older runtime left them
+        record = json.loads((folder / name).read_text())
+        assert record[key] == current
+        if made_by == "another runtime source":
+            record[key] = {**current, "runtime_source_sha256": "0" * 64}
+        else:
+            del record[key]
+        (folder / name).write_text(json.dumps(record))
+    monkeypatch.setattr(edgeradar.train, "train", _no_training)
+    again = _run(out)
+    assert (again["cells_retimed"], again["cells_cached"]) == (1, 1)
+    assert json.loads((folder / "bench.json").read_text())["machine"] == current
+    assert json.loads((folder / CELL_FILE).read_text())["timed_with"] == current
+    assert again["rows"][0]["timed_with"] == current and again["rows"][0]["bev_ap"] == first["rows"][0]["bev_ap"]
+    assert {name: _mtimes(folders, name) for name in kept} == kept  # trained, evaluated, exported, counted once
+    assert _run(out)["cells_cached"] == 2                          # and now current: read back
+
+
+@pytest.mark.slow
+def test_retime_times_every_rows_bundle_again_and_reads_the_rest_back(tiny, monkeypatch):
+    out, first = tiny
+    folder = _measured_folder(out)
+    timed = (folder / "bench.json").stat().st_mtime_ns
+    kept = _mtimes([folder], "count.json") | _mtimes([folder], "eval.json")
+    monkeypatch.setattr(edgeradar.train, "train", _no_training)
+    again = _run(out, retime=True)
+    assert (again["cells_retimed"], again["cells_cached"]) == (1, 1)
+    assert (folder / "bench.json").stat().st_mtime_ns != timed
+    assert _mtimes([folder], "count.json") | _mtimes([folder], "eval.json") == kept
+    assert again["rows"][0]["bev_ap"] == first["rows"][0]["bev_ap"] and again["rows"][0]["fps"] > 0
+
+
 @pytest.mark.slow
 def test_a_folder_named_by_the_old_hash_is_adopted_not_trained_again(tiny, monkeypatch):
     out, first = tiny
@@ -132,7 +178,7 @@ def test_map_cells_gets_picklable_work_in_order(tiny):
 
     result = _run(out, map_cells=recording_map)
     assert [(s.model, s.seed, s.measure) for s in seen] == [("pointpillars", 0, True), ("pointpillars", 1, False)]
-    assert fns[0].func is run_cell and fns[0].keywords == {"work_dir": out}
+    assert fns[0].func is run_cell and fns[0].keywords == {"work_dir": out, "retime": False}
     assert result["cells_cached"] == 2
 
 

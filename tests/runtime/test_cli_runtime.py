@@ -9,6 +9,7 @@ import pytest
 from edgeradar_runtime import Pipeline, bench_bundle, check_bundle, clib, read_manifest
 from edgeradar_runtime.bundle_format import REFERENCE_BOXES, file_entry
 from edgeradar_runtime.cli import main
+from edgeradar_runtime.environment import timing_environment
 
 from edgeradar.data import point_sequences
 
@@ -17,7 +18,7 @@ pytestmark = pytest.mark.slow  # trains and exports bundles (once per session)
 PATH_KEYS = {"stages", "fps", "peak_rss_mb", "boxes"}
 STAGE_KEYS = {"preprocess", "detector", "postprocess", "total"}
 TOP_KEYS = {"bundle", "kind", "model", "preprocess", "precision", "frames", "warmup", "providers", "threads", "input",
-            "memory_pass_ms", "peak_rss_scope", "paths", "c_unavailable"}
+            "memory_pass_ms", "peak_rss_scope", "machine", "paths", "c_unavailable"}
 
 
 def _json(capsys, argv):
@@ -31,6 +32,7 @@ def _check_bench_shape(r, frames):
     assert set(r) == TOP_KEYS - ({"c_unavailable"} if r["paths"]["c"] is not None else set())
     assert r["frames"] == frames and r["providers"] == ["CPUExecutionProvider"]
     assert set(r["paths"]) == {"python", "c"}
+    assert r["machine"] == timing_environment()   # what timed it: this runtime, on this machine
     py = r["paths"]["python"]
     assert set(py) == PATH_KEYS and set(py["stages"]) == STAGE_KEYS
     for s in py["stages"].values():
