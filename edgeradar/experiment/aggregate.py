@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Iterable, Sequence
 
@@ -84,6 +85,16 @@ def aggregate_rows(cells: Iterable[dict], order: Sequence[tuple[str, str]]) -> l
     for row in rows:
         row["differences"] = _differences(row, [r for r in rows if r["model"] == row["model"] and r is not row])
     return rows
+
+
+def fps_machines_note(rows: Sequence[dict]) -> str | None:
+    """A line for the result where the rows' FPS were timed with more than one ``timed_with`` (machines or
+    nodes of a cluster, or runtimes), else None."""
+    timed_with = {json.dumps(r["timed_with"], sort_keys=True) for r in rows if r.get("timed_with")}
+    if len(timed_with) < 2:
+        return None
+    return (f"the rows' FPS were timed on {len(timed_with)} machines or runtimes (each row's timed_with says "
+            f"which): compare FPS between rows timed alike")
 
 
 def _differences(row: dict, others: list[dict]) -> dict:

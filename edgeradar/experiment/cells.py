@@ -7,9 +7,10 @@ interrupted cell resumes at the stage it was in (training at its last complete e
 finished cell (``cell.json``) is read back without running anything. The benchmark's sizes are
 not in the hash (:data:`~.spec.MEASUREMENT_FIELDS`): a finished cell asked for other ones reads
 its training, evaluation, bundle and counts back and times the bundle again
-(``"retimed"`` in its result). So does a cell timed by another runtime (version or source), library or
-machine (``timed_with``, the benchmark's :func:`edgeradar_runtime.timing_environment`), and every
-measured cell when the run asks to ``retime``. A folder named by the hash of earlier versions, which held the
+(``"retimed"`` in its result). So does a cell timed by another runtime (version or source) or library,
+or on another machine where the run's cells all run here (``timed_with``, the benchmark's
+``machine``, :func:`edgeradar_runtime.same_environment`), and every measured cell when the run asks to
+``retime``. A folder named by the hash of earlier versions, which held the
 benchmark's sizes, is renamed to the current name (:func:`adopt_legacy_folder`), so upgrading
 trains no finished cell again (an interrupted one is found at the run's sizes or at the sizes
 those versions ran by default). Cells share only the
@@ -79,26 +80,28 @@ def _held_spec(result: dict | None) -> CellSpec | None:
     return CellSpec(**spec)
 
 
-def read_cell(spec: CellSpec, work_dir: str | Path, retime: bool = False) -> dict | None:
+def read_cell(spec: CellSpec, work_dir: str | Path, retime: bool = False, one_machine: bool = True) -> dict | None:
     """The finished cell's result, or None when it has not finished (or was made by another spec), or when
-    its timing is to be made again: asked (``retime``), at other benchmark sizes, or by another runtime,
-    library or machine than this process's (``timed_with`` against
-    :func:`edgeradar_runtime.timing_environment`). A cell that times nothing (``measure`` false) depends
-    on none of these."""
+    its timing is to be made again: asked (``retime``), at other benchmark sizes, or by another runtime or
+    library than this process's or, where the cells run on ``one_machine``, on another machine
+    (``timed_with`` against :func:`edgeradar_runtime.same_environment`; on a cluster a cell runs on any
+    node, so only the software is compared there). A cell that times nothing (``measure`` false)
+    depends on none of these."""
     result = _read_json(cell_folder(spec, work_dir) / CELL_FILE)
     held = _held_spec(result)
     if held is None or held.identity() != spec.identity():
         return None
     if not spec.measure:
         return result
-    return result if held == spec and not retime and _timed_here(result.get("timed_with")) else None
+    current = held == spec and not retime and _still_current(result.get("timed_with"), one_machine)
+    return result if current else None
 
 
-def _timed_here(timed_with) -> bool:
-    """Whether a timing recorded as made with ``timed_with`` was made by this runtime on this machine."""
-    from edgeradar_runtime import timing_environment
+def _still_current(timed_with, one_machine: bool) -> bool:
+    """Whether a timing made with ``timed_with`` was made by this runtime (and, ``one_machine``, here)."""
+    from edgeradar_runtime import same_environment
 
-    return timed_with == timing_environment()
+    return same_environment(timed_with, machine=one_machine)
 
 
 def adopt_legacy_folder(spec: CellSpec, work_dir: str | Path) -> Path | None:
@@ -189,7 +192,7 @@ def _count(bundle: Path) -> dict:
     return {"params": det.params, "macs": det.macs, "macs_frame": det.frame}
 
 
-def _measure(folder: Path, spec: CellSpec, retime: bool = False) -> tuple[dict, bool]:
+def _measure(folder: Path, spec: CellSpec, retime: bool = False, one_machine: bool = True) -> tuple[dict, bool]:
     """Export the checkpoint, time the bundle through the runtime, count the detector (each stage kept);
     True when this call timed the bundle again (an earlier timing was there: at other sizes, by another
     runtime or machine, or ``retime``)."""
@@ -201,17 +204,18 @@ def _measure(folder: Path, spec: CellSpec, retime: bool = False) -> tuple[dict, 
     timed_before = (folder / "bench.json").is_file()
     bench, timed = _stage(folder / "bench.json", lambda: _bench(spec, bundle), lambda held: not retime and (
         held.get("frames"), held.get("warmup")) == (spec.bench_frames, spec.bench_warmup)
-        and _timed_here(held.get("machine")))
+        and _still_current(held.get("machine"), one_machine))
     counted, _ = _stage(folder / "count.json", lambda: _count(bundle))
     return {"fps": bench["paths"]["python"]["fps"], **counted, "timed_with": bench["machine"],
             "fps_basis": f"{FPS_BASIS}; input: {bench['input']['source']}"}, timed and timed_before
 
 
-def run_cell(spec: CellSpec, work_dir: str | Path, retime: bool = False) -> dict:
+def run_cell(spec: CellSpec, work_dir: str | Path, retime: bool = False, one_machine: bool = True) -> dict:
     """Run (or read back) one cell; returns its result (``cell.json``). ``retime``: a measured cell times
-    its bundle again even where its timing is current (training, evaluation, export, counts read back)."""
+    its bundle again even where its timing is current (training, evaluation, export, counts read back);
+    ``one_machine``: the run's cells all run here, so a timing made on another machine is not current."""
     adopt_legacy_folder(spec, work_dir)
-    done = read_cell(spec, work_dir, retime)
+    done = read_cell(spec, work_dir, retime, one_machine)
     if done is not None:
         return {**done, "cached": True, "retimed": False}
     folder = cell_folder(spec, work_dir)
@@ -220,7 +224,7 @@ def run_cell(spec: CellSpec, work_dir: str | Path, retime: bool = False) -> dict
     cache = Path(work_dir) / POINTS_CACHE
     training = _train(spec, folder, cache)
     ev, _ = _stage(folder / "eval.json", lambda: _evaluate(spec, folder, cache))
-    measured, retimed = _measure(folder, spec, retime) if spec.measure else (dict.fromkeys(SEED_INDEPENDENT), False)
+    measured, retimed = _measure(folder, spec, retime, one_machine) if spec.measure else (dict.fromkeys(SEED_INDEPENDENT), False)
     normal = (ev.get("by_weather") or {}).get("normal")
     adverse = ev.get("adverse")
     result = {

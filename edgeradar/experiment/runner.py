@@ -5,12 +5,8 @@ each split once per method, builds one :class:`~.spec.CellSpec` per (row, seed),
 ``map_cells`` (sequential by default; a pool or Ray map has the same signature) and aggregates
 the cells into rows. The folder (``out``) is the experiment's cache: rerun with the same
 arguments, it reads finished cells back; interrupted, it resumes. Another experiment's folder
-(another table or data) is refused. Result JSON::
-
-    {"table", "seeds", "rows": [{"model", "preprocess", "bev_ap", "ap_3d", "ap_adverse", "nds", "fps",
-      "ens", "params", "macs", "spread": {..}, "per_seed": [..], "differences": {..}, "fps_basis"}, ..],
-     "fps_basis", "units", "claims", "sizes", "data", "cells", "cells_cached", "cells_retimed", "wall_seconds",
-     "out"}
+(another table or data) is refused. The result's JSON is described in docs/experiments.md
+("The folder, resuming, JSON").
 """
 
 from __future__ import annotations
@@ -26,7 +22,7 @@ from .. import __version__
 from .._io import check_output, write_json, write_text
 from ..errors import OutputError
 from ..profile.run import FIELD_UNITS
-from .aggregate import aggregate_rows
+from .aggregate import aggregate_rows, fps_machines_note
 from .cells import FPS_BASIS, run_cell
 from .data import data_fingerprints, simulated_splits, user_splits
 from .paper import check_claims
@@ -120,7 +116,10 @@ def run_experiment(table: str, out: str | Path, *, seeds: Sequence[int] = (0, 1,
     fingerprints = data_fingerprints(train, test, sorted({p for _, p in rows}), out, progress)
     specs = [CellSpec.build(table, m, p, seed, sizes, train, test, fingerprints[p], measure=seed == seeds[0])
              for seed in seeds for m, p in rows]  # seed-major: the first seed's table is complete first
-    cells = map_cells(functools.partial(run_cell, work_dir=out, retime=retime), specs, progress)
+    # a cluster's cells run on any node: a timing made on another node is kept (its timed_with says where)
+    one_machine = getattr(map_cells, "one_machine", True)
+    cells = map_cells(functools.partial(run_cell, work_dir=out, retime=retime, one_machine=one_machine), specs,
+                      progress)
     # a pool map puts a failure in the cell's place (ours an ItemFailed, another map maybe its exception);
     # finished cells stay cached for the rerun
     raise_failures([_as_failure(i, spec, cell) for i, (spec, cell) in enumerate(zip(specs, cells))],
@@ -138,6 +137,9 @@ def run_experiment(table: str, out: str | Path, *, seeds: Sequence[int] = (0, 1,
     if result["workers"] > 1:  # said beside the FPS column: the cells shared the cores while one was timed
         result["fps_alongside"] = (f"{result['workers']} cells ran side by side ({result['engine']}): a cell's FPS "
                                    f"was measured while others ran; --workers 1 measures each alone")
+    mixed = fps_machines_note(aggregated)
+    if mixed:  # said beside the FPS column, as fps_alongside
+        result["fps_machines"] = mixed
     write_json(out / ROWS_FILE, result)
     write_text(out / TABLE_FILE, markdown_table(result))
     return result

@@ -28,6 +28,7 @@ class CellMapper:
     def __init__(self, options: ScaleOptions):
         self.options = options
         self.record: dict = dict(ONE_PROCESS)
+        self.one_machine = options.one_machine   # the runner compares a cached timing's machine only then
 
     def __call__(self, fn: Callable, items: Sequence, progress: Callable[..., None] | None = None) -> list:
         info: dict = {}

@@ -56,6 +56,11 @@ class ScaleOptions:
             return RAY
         return INLINE if self.resolved_workers() == 1 and not self.one_worker_pool else LOCAL_POOL
 
+    @property
+    def one_machine(self) -> bool:
+        """Whether the work runs on this machine only: no Ray, or a local Ray instance started for the run."""
+        return self.ray_address in (None, RAY_LOCAL)
+
     def resolved_workers(self) -> int:
         """Workers of a local run; a Ray cluster's count is known only once connected (see ``record``)."""
         return self.workers if self.workers is not None else default_workers()

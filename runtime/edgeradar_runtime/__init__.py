@@ -13,7 +13,8 @@ input/output names, point columns, box coding). The training side (``edgeradar``
 - :func:`bench_bundle`, :func:`check_bundle`: the ``edgeradar-runtime bench`` / ``check`` commands as functions
 - :func:`profile_bundle`: ``bench --profile-dir``, onnxruntime's per-operator profile of a bundle's graphs
 - :func:`session_options`: the onnxruntime session options every edgeradar session uses
-- :func:`timing_environment`: the runtime (version, source hash), libraries and machine a benchmark ran on
+- :func:`timing_environment`: the runtime (version, source hash), libraries and machine a benchmark ran on;
+  :func:`same_environment`: whether a recorded one is this process's
 - rotated IoU (:func:`iou_bev`, :func:`iou_3d`), decoding and NMS (:func:`postprocess`)
 - the multi-frame history and padded graph inputs (:class:`FrameHistory`, :func:`pack_frames`)
 - errors: :class:`BundleError`, :class:`RuntimeInputError` (both :class:`EdgeRadarRuntimeError`)
@@ -27,7 +28,7 @@ from .boxes import bev_corners, convex_intersection_area, iou_3d, iou_bev
 from .bundle_format import AnchorSpec, decode, direction_bin, encode, file_sha256, read_manifest
 from .check import check_bundle
 from .op_profile import profile_bundle
-from .environment import timing_environment
+from .environment import same_environment, timing_environment
 from .errors import BundleError, EdgeRadarRuntimeError, RuntimeInputError
 from .frames import Frame, FrameHistory, as_real_array, check_frame, pack_frames, unpack_points
 from .pipeline import STAGES, Detections, Pipeline
@@ -43,5 +44,5 @@ __all__ = [
     "bench_bundle",
     "bev_corners", "bundle_format", "check_bundle", "check_frame", "convex_intersection_area", "decode",
     "direction_bin", "encode", "file_sha256", "finite_or_null", "iou_3d", "iou_bev", "pack_frames", "postprocess", "read_manifest",
-    "profile_bundle", "read_reference", "resolve_providers", "rotated_nms", "session_options", "sigmoid", "timing_environment", "unpack_points", "write_reference", "__version__",
+    "profile_bundle", "read_reference", "resolve_providers", "rotated_nms", "same_environment", "session_options", "sigmoid", "timing_environment", "unpack_points", "write_reference", "__version__",
 ]

@@ -16,8 +16,9 @@ and the real-time work read (the shape is fixed in docs/runtime.md). For each pa
   and ran (Linux: the high-water mark is reset before each path through
   ``/proc/self/clear_refs``; elsewhere the process peak so far, said in ``peak_rss_scope``);
 - ``boxes``: boxes over all timed frames;
-- ``machine``: the runtime (version and a hash of its source), libraries and machine that ran it
-  (:func:`~.environment.timing_environment`), so a cached timing can tell it was made by another.
+- ``machine``: the runtime (version and a hash of its Python source), libraries and machine that ran it
+  (:func:`~.environment.timing_environment`), so a cached timing can tell it was made by another; the C
+  path adds ``library_sha256``, the SHA-256 of the C library it loaded.
 
 Inputs: the bundle's reference frames when it holds some (cycled; point frames shifted in
 time so that timestamps keep increasing), otherwise synthetic frames of the manifest's
@@ -40,7 +41,7 @@ import numpy as np
 from .bundle_format import bundle_precision, read_manifest
 from .environment import timing_environment
 from .errors import RuntimeInputError
-from .native import c_pipeline_class, open_c_pipeline
+from .native import c_library_sha256, c_pipeline_class, open_c_pipeline
 from .pipeline import STAGES, Pipeline
 from .providers import resolve_providers, resolve_threads
 from .reference import ReferenceFrame, read_reference, run_frame
@@ -182,6 +183,7 @@ def bench_bundle(bundle: str | Path, frames: int = DEFAULT_FRAMES, warmup: int =
     """Benchmark ``bundle`` (see the module docstring); ``use_c`` None: the C path when it is built."""
     bundle, manifest, kind, providers, threads, inputs, source = bench_setup("bench", bundle, frames, warmup,
                                                                             providers, threads)
+    environment = timing_environment()   # before the timed runs: what is timed is what was loaded
     memory_pass = [] if kind == "tensor" else None
     paths = {"python": _run_path(lambda: Pipeline(bundle, providers, threads), kind, inputs, warmup, frames,
                                    memory_pass),
@@ -192,6 +194,7 @@ def bench_bundle(bundle: str | Path, frames: int = DEFAULT_FRAMES, warmup: int =
     if c_class is not None:
         paths["c"] = _run_path(lambda: open_c_pipeline(c_class, bundle, providers, threads), kind, inputs, warmup,
                                frames, None)
+        paths["c"]["library_sha256"] = c_library_sha256()   # the C code timed, as "machine" names the Python
     scoped = all(p.pop("_scoped") for p in paths.values() if p is not None)
     pre = manifest["preprocess"]
     out = {"bundle": str(bundle), "kind": kind, "model": manifest["model"].get("name"), "preprocess": pre.get("method"),
@@ -201,7 +204,7 @@ def bench_bundle(bundle: str | Path, frames: int = DEFAULT_FRAMES, warmup: int =
                       "history_frames": pre["frames"]}) | {"source": source},
            "memory_pass_ms": float(np.median(memory_pass)) if memory_pass else None,
            "peak_rss_scope": "path" if scoped else "process",
-           "machine": timing_environment(), "paths": paths}
+           "machine": environment, "paths": paths}
     if c_class is None:
         out["c_unavailable"] = reason
     return out

@@ -21,6 +21,14 @@ def c_pipeline_class():
     return clib.CPipeline, None
 
 
+def c_library_sha256() -> str:
+    """SHA-256 of the C library file the binding loads (call once :func:`c_pipeline_class` found it usable)."""
+    from . import clib
+    from .bundle_format import file_sha256
+
+    return file_sha256(clib.library_path())
+
+
 def open_c_pipeline(c_class, bundle, providers: list[str], threads: int | None):
     """Open a C pipeline with the same providers and threads as the Python one.
 

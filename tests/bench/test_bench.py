@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from edgeradar.bench.bandwidth import bench_bandwidth, roc_auc
-from edgeradar.bench.common import time_ms
+from edgeradar.bench.common import machine_info, time_ms
 from edgeradar.bench.eval import bench_eval
 from edgeradar.bench.speed import _ratio
 from edgeradar.cli import app
@@ -32,6 +32,15 @@ def test_time_ms_runs_warmup_then_the_timed_repeats():
     t = time_ms(lambda: calls.append(1), repeat=3, warmup=2)
     assert len(calls) == 5 and t["runs"] == 3
     assert 0 <= t["min_ms"] <= t["median_ms"] <= t["max_ms"]
+
+
+def test_machine_info_is_the_runtimes_timing_environment_and_torchs_threads():
+    import torch
+    from edgeradar_runtime import timing_environment
+
+    info = machine_info()
+    assert {k: v for k, v in info.items() if k not in ("torch", "torch_threads")} == timing_environment()
+    assert (info["torch"], info["torch_threads"]) == (torch.__version__, torch.get_num_threads())
 
 
 def test_bench_eval_scores_the_workload_it_reports():

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from edgeradar.experiment.aggregate import aggregate_rows, best_in_group, exceeds, mean, spread
+from edgeradar.experiment.aggregate import aggregate_rows, best_in_group, exceeds, fps_machines_note, mean, spread
 from edgeradar.experiment.paper import check_claims, paper_row
 from edgeradar.profile import ens
 
@@ -96,3 +96,18 @@ def test_paper_rows_are_the_papers_numbers():
     assert paper_row("radarpillars", "p3dp") == {"bev_ap": 65.86, "ap_3d": 55.69, "fps": 27.29, "ens": 64.43}
     assert paper_row("mfnet", "mfkde") == {"bev_ap": 40.16, "ap_3d": 39.21, "fps": 21.29, "ens": 54.17}
     assert paper_row("mfnet", "none") is None  # the paper prints no such row
+
+
+def test_rows_timed_apart_are_said_and_rows_timed_alike_are_not():
+    here = {"cpus": 2, "runtime_source_sha256": "a"}
+    alike = [{"timed_with": here}, {"timed_with": dict(here)}, {"timed_with": None}]   # None: a row not timed
+    assert fps_machines_note(alike) is None
+    note = fps_machines_note(alike + [{"timed_with": {**here, "cpus": 16}}])
+    assert note is not None and "timed on 2 machines or runtimes" in note
+
+
+def test_a_row_carries_what_timed_its_fps():
+    cells = [{**_cell("rtnh", "p3dp", 0, 60.0, measured=True), "timed_with": {"cpus": 2}},
+             {**_cell("rtnh", "p3dp", 1, 61.0), "timed_with": None}]
+    (row,) = aggregate_rows(cells, [("rtnh", "p3dp")])
+    assert row["timed_with"] == {"cpus": 2}

@@ -58,10 +58,18 @@ def test_a_finished_cell_timed_by_another_runtime_or_asked_to_retime_is_timed_ag
     _finished(tmp_path, spec)
     assert read_cell(spec, tmp_path)["bev_ap"] == 12.5
     assert read_cell(spec, tmp_path, retime=True) is None
-    for other in ({**timing_environment(), "runtime_source_sha256": "0" * 64}, {**timing_environment(), "cpus": 64},
+    here = timing_environment()
+    another_machine = {**here, "cpus": here["cpus"] + 1, "cpu_model": "not this cpu"}
+    for other in ({**here, "runtime_source_sha256": "0" * 64}, another_machine,
                   None):   # another runtime's source, another machine, a version that recorded nothing
         _finished(tmp_path, spec, timed_with=other)
         assert read_cell(spec, tmp_path) is None, other
+    # a cluster's cells run on any node: there only the software must be this process's
+    assert read_cell(spec, tmp_path, one_machine=False) is None                       # recorded nothing
+    _finished(tmp_path, spec, timed_with=another_machine)
+    assert read_cell(spec, tmp_path, one_machine=False)["bev_ap"] == 12.5
+    _finished(tmp_path, spec, timed_with={**another_machine, "onnxruntime": "0.0.1"})
+    assert read_cell(spec, tmp_path, one_machine=False) is None
 
 
 def test_a_cell_json_that_is_not_this_cells_is_not_read_back(tmp_path):

@@ -129,12 +129,14 @@ def test_retime_times_every_rows_bundle_again_and_reads_the_rest_back(tiny, monk
     out, first = tiny
     folder = _measured_folder(out)
     timed = (folder / "bench.json").stat().st_mtime_ns
-    kept = _mtimes([folder], "count.json") | _mtimes([folder], "eval.json")
+    names = ("count.json", "eval.json", "model.pt", "bundle/manifest.json")
+    kept = {name: _mtimes([folder], name) for name in names}
+    assert all(kept.values())
     monkeypatch.setattr(edgeradar.train, "train", _no_training)
     again = _run(out, retime=True)
     assert (again["cells_retimed"], again["cells_cached"]) == (1, 1)
     assert (folder / "bench.json").stat().st_mtime_ns != timed
-    assert _mtimes([folder], "count.json") | _mtimes([folder], "eval.json") == kept
+    assert {name: _mtimes([folder], name) for name in names} == kept   # trained, evaluated, exported, counted once
     assert again["rows"][0]["bev_ap"] == first["rows"][0]["bev_ap"] and again["rows"][0]["fps"] > 0
 
 
@@ -178,7 +180,8 @@ def test_map_cells_gets_picklable_work_in_order(tiny):
 
     result = _run(out, map_cells=recording_map)
     assert [(s.model, s.seed, s.measure) for s in seen] == [("pointpillars", 0, True), ("pointpillars", 1, False)]
-    assert fns[0].func is run_cell and fns[0].keywords == {"work_dir": out, "retime": False}
+    assert fns[0].func is run_cell and fns[0].keywords == {"work_dir": out, "retime": False,
+                                                                   "one_machine": True}
     assert result["cells_cached"] == 2
 
 

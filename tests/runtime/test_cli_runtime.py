@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from edgeradar_runtime import Pipeline, bench_bundle, check_bundle, clib, read_manifest
-from edgeradar_runtime.bundle_format import REFERENCE_BOXES, file_entry
+from edgeradar_runtime.bundle_format import REFERENCE_BOXES, file_entry, file_sha256
 from edgeradar_runtime.cli import main
 from edgeradar_runtime.environment import timing_environment
 
@@ -33,6 +33,8 @@ def _check_bench_shape(r, frames):
     assert r["frames"] == frames and r["providers"] == ["CPUExecutionProvider"]
     assert set(r["paths"]) == {"python", "c"}
     assert r["machine"] == timing_environment()   # what timed it: this runtime, on this machine
+    if r["paths"]["c"] is not None:                # and the C library the C path loaded
+        assert r["paths"]["c"]["library_sha256"] == file_sha256(clib.library_path())
     py = r["paths"]["python"]
     assert set(py) == PATH_KEYS and set(py["stages"]) == STAGE_KEYS
     for s in py["stages"].values():
@@ -91,8 +93,10 @@ def test_bench_and_check_run_the_c_path_side_by_side_when_it_is_available(runtim
 
     monkeypatch.setattr(bench_mod, "c_pipeline_class", lambda: (_FakeC, None))
     monkeypatch.setattr(check_mod, "c_pipeline_class", lambda: (_FakeC, None))
+    monkeypatch.setattr(bench_mod, "c_library_sha256", lambda: "f" * 64)   # the fake has no library file
     r = bench_bundle(runtime_point_bundle, frames=6, warmup=2)   # timed: the reference sequence from its start
-    assert "c_unavailable" not in r and set(r["paths"]["c"]) == PATH_KEYS
+    assert "c_unavailable" not in r and set(r["paths"]["c"]) == PATH_KEYS | {"library_sha256"}
+    assert r["paths"]["c"]["library_sha256"] == "f" * 64
     c = check_bundle(runtime_point_bundle)
     assert c["ok"] and c["paths"]["c"]["ok"] and c["paths"]["c"]["boxes"] > 0
     # the warmup frames do not shift the timed sequence: its boxes are the reference's, on both paths

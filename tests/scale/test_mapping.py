@@ -110,6 +110,17 @@ def test_an_experiment_runs_one_cell_at_a_time_unless_asked():
     assert ScaleOptions.from_cli(None, False, None).workers is None  # the other commands: one per core
 
 
+def test_only_a_ray_cluster_runs_cells_on_other_machines():
+    from edgeradar.scale import ScaleOptions
+    from edgeradar.scale.cells import CellMapper
+
+    here = [ScaleOptions.for_experiment(None, False, None), ScaleOptions.for_experiment(2, False, None),
+            ScaleOptions.for_experiment(None, True, None)]            # one process, a pool, a local Ray instance
+    assert [o.one_machine for o in here] == [True, True, True]
+    cluster = ScaleOptions.for_experiment(None, False, "ray://head:10001")
+    assert not cluster.one_machine and not CellMapper(cluster).one_machine and CellMapper(here[1]).one_machine
+
+
 def test_a_failure_report_can_name_every_failed_item():
     results = [ItemFailed(i, f"cell-{i}", "worker lost") for i in range(7)]
     with pytest.raises(ItemsFailedError, match=r"7 of 7 cells failed: cell-0: worker lost; .*; cell-4: worker "
