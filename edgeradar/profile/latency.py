@@ -100,5 +100,13 @@ def read_measured(path: str | Path) -> dict:
     return {"stages": stages, "total": total, "fps": float(run["fps"]), "peak_rss_mb": run.get("peak_rss_mb"),
             "bundle": doc["bundle"],
             "basis": f"measured on the device ({path.name}: {which} path, {doc.get('frames')} frames, "
-                     f"providers {doc.get('providers')}, detector precision "
+                     f"providers {doc.get('providers')}, {_measured_where(doc.get('machine'))}, detector precision "
                      f"{doc.get('precision') or 'not recorded'})"}
+
+
+def _measured_where(machine) -> str:
+    """The bench JSON's ``machine`` in a few words: the processor, its cores, the runtime's version."""
+    if not isinstance(machine, dict):
+        return "machine not recorded"   # a bench JSON of a runtime before it was recorded
+    return (f"on {machine.get('cpu_model') or 'an unnamed processor'} ({machine.get('cpus')} cores), "
+            f"edgeradar-runtime {machine.get('edgeradar_runtime')}")

@@ -75,3 +75,18 @@ def test_bad_measured_json_is_one_line_naming_the_key(tmp_path, paths, message):
     with pytest.raises(FormatError, match=message) as info:
         read_measured(tmp_path / "bench.json")
     assert "bench.json" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_the_measured_basis_names_the_machine_that_ran_the_bench(tmp_path):
+    from edgeradar.profile.latency import read_measured
+
+    stage = {"median_ms": 5.0}
+    run = {"stages": {s: stage for s in ("preprocess", "detector", "postprocess", "total")}, "fps": 50.0}
+    doc = {"bundle": "b", "frames": 10, "paths": {"python": run, "c": None}, "precision": "fp32",
+           "machine": {"cpu_model": "Cortex-A78AE", "cpus": 8, "edgeradar_runtime": "0.1.0"}}
+    (tmp_path / "bench.json").write_text(json.dumps(doc))
+    basis = read_measured(tmp_path / "bench.json")["basis"]
+    assert "on Cortex-A78AE (8 cores), edgeradar-runtime 0.1.0, detector precision fp32)" in basis
+    del doc["machine"]
+    (tmp_path / "bench.json").write_text(json.dumps(doc))
+    assert "machine not recorded, detector precision fp32)" in read_measured(tmp_path / "bench.json")["basis"]
