@@ -101,11 +101,12 @@ def _writable_folder(path: Path) -> None:
 
 
 def check_output(out: str | os.PathLike, force: bool = False, inputs: Iterable[str | os.PathLike | None] = (),
-                 flag: str = "--out") -> Path:
+                 flag: str = "--out", expects_file: bool = False) -> Path:
     """The rules for an output path, checked before any input is read; returns ``out`` as a Path.
 
     Refused: ``out`` equal to an input, inside one or holding one (never allowed, whatever
-    ``force``); an existing ``out`` unless ``force``; a folder that cannot be written.
+    ``force``); an existing ``out`` unless ``force``; an existing folder where the output is a
+    file (``expects_file``); a folder that cannot be written.
     Temporary files a killed run left for ``out`` are removed.
     """
     out = Path(out)
@@ -118,6 +119,8 @@ def check_output(out: str | os.PathLike, force: bool = False, inputs: Iterable[s
             raise OutputError(f"{out}: the output {why} ({inp}); choose another {flag}")
     if out.exists() and not force:
         raise OutputError(f"{out} exists; choose another {flag} or pass --force")
+    if expects_file and out.is_dir():
+        raise OutputError(f"{out} is a folder; {flag} takes a file's path")
     _writable_folder(out)
     remove_stale_temporaries(out)
     return out

@@ -37,7 +37,8 @@ app.add_typer(simulate_app, name="simulate")
 preprocess_app = typer.Typer(help="Turn radar tensors or point-cloud sequences into detector input points.",
                              no_args_is_help=True)
 app.add_typer(preprocess_app, name="preprocess")
-bench_app = typer.Typer(help="Benchmarks: measured side by side in one run, printed as JSON.", no_args_is_help=True)
+bench_app = typer.Typer(help="Benchmarks: measured side by side in one run, printed as a table (--json: one JSON "
+                        "object).", no_args_is_help=True)
 app.add_typer(bench_app, name="bench")
 experiment_app = typer.Typer(help="The paper's tables on simulated or your own data: train, evaluate, export, "
                              "FPS, ENS for every row at several seeds.", no_args_is_help=True)
@@ -96,7 +97,7 @@ def simulate_tensor(
     out: Path = typer.Option(..., "--out", help="Dataset folder to create (K-Radar layout)."),
     sequences: int = typer.Option(2, "--sequences", help="Number of sequences."),
     frames: int = typer.Option(3, "--frames", help="Frames per sequence (10 Hz)."),
-    seed: int = typer.Option(0, "--seed", help="Random seed: the same seed writes the same files."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Random seed: the same seed writes the same files."),
     weather: Optional[str] = typer.Option(
         None, "--weather", help="normal|overcast|fog|rain|sleet|lightsnow|heavysnow for every sequence; "
         "default: K-Radar's seven conditions in turn."),
@@ -139,7 +140,7 @@ def simulate_points(
     out: Path = typer.Option(..., "--out", help="Dataset folder to create (edgeradar point format)."),
     sequences: int = typer.Option(2, "--sequences", help="Number of sequences."),
     frames: int = typer.Option(10, "--frames", help="Frames per sequence (10 Hz)."),
-    seed: int = typer.Option(0, "--seed", help="Random seed: the same seed writes the same files."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Random seed: the same seed writes the same files."),
     weather: Optional[str] = typer.Option(None, "--weather", help="One condition for every sequence; default: "
                                           "K-Radar's seven in turn."),
     force: bool = typer.Option(False, "--force", help="Replace an existing --out folder (only once complete)."),
@@ -330,7 +331,7 @@ def bench_speed_cmd(
                                            "(the one edgeradar export uses for that graph: dynamo for tensor graphs, "
                                            "torchscript for point graphs, by measurement) [default: auto]. Not "
                                            "with --only nms."),
-    seed: int = typer.Option(0, "--seed", help="Scene seed (--only nms: the candidate boxes' seed)."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Scene seed (--only nms: the candidate boxes' seed)."),
     models: Optional[list[str]] = typer.Option(None, "--model", help="With --only detectors: only this detector "
                                                "(repeatable; default every registered model)."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON (default: a table)."),
@@ -383,7 +384,7 @@ def bench_speed_cmd(
 @bench_app.command("ablation")
 def bench_ablation_cmd(
     scenes: int = typer.Option(8, "--scenes", help="Simulated full-size frames, one scene each."),
-    seed: int = typer.Option(0, "--seed", help="Scene seed."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Scene seed."),
     weather: Optional[str] = typer.Option(None, "--weather", help="One condition, or K-Radar's seven in turn."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON (default: a table)."),
 ) -> None:
@@ -409,7 +410,7 @@ def bench_ablation_cmd(
 def bench_bandwidth_cmd(
     sequences: int = typer.Option(8, "--sequences", help="Simulated point sequences."),
     frames: int = typer.Option(12, "--frames", help="Frames per sequence."),
-    seed: int = typer.Option(0, "--seed", help="Simulation seed."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Simulation seed."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON (default: a table)."),
 ) -> None:
     """Which MF-KDE bandwidth best separates object points from noise (ROC AUC of rho)."""
@@ -452,7 +453,7 @@ def bench_eval_cmd(
 @bench_app.command("sim")
 def bench_sim_cmd(
     repeat: int = typer.Option(5, "--repeat", help="Timed runs per step (median reported)."),
-    seed: int = typer.Option(0, "--seed", help="Scene seed."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Scene seed."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON (default: a table)."),
 ) -> None:
     """Time generating one full-size (64, 256, 107, 37) K-Radar frame: render, Doppler reduction, writes."""
@@ -475,7 +476,7 @@ def bench_sim_cmd(
 def bench_scale_cmd(
     sequences: int = typer.Option(2, "--sequences", help="Simulated sequences (in a temporary folder)."),
     frames: int = typer.Option(4, "--frames", help="Frames per sequence: full-size, 260 MB .mat each."),
-    seed: int = typer.Option(0, "--seed", help="Simulation seed."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Simulation seed."),
     ray: bool = typer.Option(True, "--with-ray/--no-ray", help="Also time a local Ray instance of 2 CPUs (the "
                              "other commands' --ray runs the work on Ray)."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON (default: a table)."),
@@ -555,7 +556,7 @@ def train_cmd(
     out: Path = typer.Option(Path("model.pt"), "--out", help="Checkpoint to write (after every epoch)."),
     batch_size: int = typer.Option(4, "--batch-size", help="Frames per step."),
     lr: float = typer.Option(2e-3, "--lr", help="Peak learning rate (Adam, warm-up then cosine decay)."),
-    seed: int = typer.Option(0, "--seed", help="Seed: the same seed trains the same weights."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed: the same seed trains the same weights."),
     with_density: bool = typer.Option(False, "--with-density", help="Tensor methods: add P3DP's density feature."),
     max_pillars: int = typer.Option(6000, "--max-pillars", help="Non-empty pillars the model holds per frame."),
     cache: Optional[Path] = typer.Option(None, "--cache", help="Folder for the cached preprocessing "
@@ -676,7 +677,7 @@ def export_cmd(
     torch-vs-onnxruntime parity on simulated frames; exit 1 if parity fails (files kept as <out>.failed)."""
     from .export.bundle import export_bundle
 
-    out = check_output(out or checkpoint.with_name(checkpoint.stem + "_bundle"), force, [checkpoint])
+    out = check_output(out or checkpoint.with_name(checkpoint.stem + "_bundle"), force, [checkpoint, calibration, cache])
     manifest = export_bundle(checkpoint, out, opset=opset, fp16=fp16, force=force, max_points=max_points,
                              reference_frames=reference_frames, precision=precision, calibration=calibration,
                              calibration_frame_count=calibration_frames, calibration_method=calibration_method,
@@ -742,8 +743,10 @@ def profile_cmd(
     from .profile.report import detail_lines, html_page, rich_table
 
     paths = discover(list(candidates or []))
-    if report is not None:
-        check_output(report, force, paths, flag="--report")
+    if report is not None:  # never over an input: a candidate, a dataset, a saved eval or bench, a target file
+        target_file = Path(target) if Path(target).suffix == ".toml" else None
+        check_output(report, force, [*paths, data, *(evals or []), *(measured or []), target_file],
+                     flag="--report", expects_file=True)
     with progress_bar("profile", 3 * len(paths), enabled=not as_json) as adv:
         result = profile_candidates(paths, target, data=data, evals=list(evals or []),
                                     measured=list(measured or []), dims=_dims(list(dim or [])), repeat=repeat,
@@ -878,7 +881,7 @@ def figures_cmd(
     result: Optional[Path] = typer.Argument(None, help="An experiment result (its rows.json, or edgeradar experiment "
                                             "--json output): adds the accuracy-versus-FPS figure of its rows."),
     out: Path = typer.Option(..., "--out", help="Folder for the PNG files (an existing non-empty one needs --force)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the simulated frame and sequence the scene figures show."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the simulated frame and sequence the scene figures show."),
     force: bool = typer.Option(False, "--force", help="Replace an existing non-empty --out folder (once complete)."),
     as_json: bool = typer.Option(False, "--json", help="Print the written paths as JSON."),
 ) -> None:
@@ -903,7 +906,7 @@ def figures_cmd(
 @app.command("demo")
 def demo(
     out: Path = typer.Option(Path("edgeradar-demo"), "--out", help="Folder for everything the demo makes."),
-    seed: int = typer.Option(0, "--seed", help="Random seed."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Random seed."),
     as_json: bool = typer.Option(False, "--json", help="Print the report as JSON."),
 ) -> None:
     """Run the toolkit end to end on simulated data: simulate, preprocess, train, evaluate, export, run."""
@@ -1035,6 +1038,18 @@ def _fail(exc, code: int = 2) -> None:
     sys.exit(code)
 
 
+def _usage_line(exc) -> str | None:
+    """A usage error (bad option value, unknown option, missing argument) as one line naming the command,
+    or None where the exception carries no message of its own."""
+    format_message = getattr(exc, "format_message", None)
+    text = format_message().strip() if format_message is not None else ""
+    if not text:  # a group called without its command: its help is shown instead
+        return None
+    ctx = getattr(exc, "ctx", None)
+    where = f"{ctx.command_path}: " if ctx is not None else ""
+    return f"{where}{text} (see --help)"
+
+
 def _os_error(exc: OSError) -> str:
     """One line naming the file the system refused (permission, full disk, read-only file system ...)."""
     where = " -> ".join(str(f) for f in (exc.filename, exc.filename2) if f)
@@ -1071,6 +1086,9 @@ def main() -> None:
     except typer.Abort:
         code = 1
     except typer.TyperException as exc:  # usage errors arrive here in standalone_mode=False
+        message = _usage_line(exc)
+        if message is not None:
+            _fail(message, getattr(exc, "exit_code", 2))
         show = getattr(exc, "show", None)
         if show is not None:
             show()

@@ -50,7 +50,7 @@ from edgeradar_runtime.bundle_format import (
 )
 from edgeradar_runtime import write_reference
 
-from .calibration import DEFAULT_CALIBRATION_FRAMES, calibration_frames
+from .calibration import DEFAULT_CALIBRATION_FRAMES, calibration_folder, calibration_frames
 from .fp16 import FP16_TOLERANCE, fp16_weights
 from .onnx_export import DEFAULT_OPSET, PREFERRED_EXPORTER, ExportError, ParityError, export_module
 from .parity import BOX_ATOL, check_parity, parity_frames
@@ -153,8 +153,13 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
     if calibration_method is not None and calibration_method not in CALIBRATION_METHODS:
         raise ExportError(f"export: unknown --calibration-method {calibration_method!r}; expected one of "
                           f"{', '.join(CALIBRATION_METHODS)}")
-    out = check_output(out, force, [checkpoint])  # before anything is read
+    if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 1:
+        raise ExportError(f"export: --max-points {max_points!r}; expected an integer >= 1 (points a frame's graph "
+                          f"input holds)")
+    out = check_output(out, force, [checkpoint, calibration, cache_dir])  # before anything is read
     ckpt = load_checkpoint(checkpoint)
+    if prec.needs_calibration:  # the folder it calibrates on, by default the checkpoint's training dataset
+        check_output(out, True, [calibration_folder(ckpt, calibration)])
     if not 7 <= opset <= 25:
         raise ExportError(f"export: opset {opset} is outside what the exporters write (7-25)")
     exporters = {**PREFERRED_EXPORTER, **(exporters or {})}

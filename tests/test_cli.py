@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from edgeradar.cli import app
 
-from .faults.cli_helpers import run_cli
+from .faults.cli_helpers import assert_one_error_line, run_cli
 
 runner = CliRunner()
 
@@ -108,3 +108,20 @@ def test_demo_json(tmp_path):
     missing = [p for p in report["artefacts"].values() if not Path(p).exists()]
     assert not missing
     assert {"bev_ap, ap_3d", "ens", "fps"} <= set(report["numbers"])
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["bench", "speed", "--repeat", "abc"], "edgeradar bench speed: Invalid value for '--repeat'"),
+    (["simulate", "points", "--frobnicate"], "edgeradar simulate points: No such option: --frobnicate"),
+    (["export"], "edgeradar export: Missing argument 'checkpoint'"),
+])
+def test_usage_errors_are_one_line_naming_the_command(args, needle):
+    assert_one_error_line(_run(*args), needle, "(see --help)")
+
+
+@pytest.mark.parametrize("args", [["simulate", "points", "--out", "x"], ["figures", "--out", "x"],
+                                  ["bench", "speed", "--only", "nms"], ["train", "data", "--out", "x.pt"]])
+def test_a_negative_seed_is_refused_by_name(args, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert_one_error_line(_run(*args, "--seed", "-1"), "Invalid value for '--seed'", "greater than or equal to 0")
+    assert list(tmp_path.iterdir()) == []

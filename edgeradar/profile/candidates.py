@@ -59,6 +59,9 @@ def discover(paths: list[Path]) -> list[Path]:
     return found
 
 
+NOT_CANDIDATES = (".json", ".toml", ".html", ".npy", ".mat")  # what a profile command line holds besides candidates
+
+
 def kind_of(path: Path) -> str:
     if path.is_dir():
         if not (path / "manifest.json").is_file():
@@ -68,6 +71,9 @@ def kind_of(path: Path) -> str:
         return "onnx"
     if not path.exists():
         raise FormatError(f"{path}: candidate not found")
+    if path.suffix in NOT_CANDIDATES:  # e.g. a second file after --measured, which takes one per flag
+        raise FormatError(f"{path}: a {path.suffix} file is not a candidate (a checkpoint, a bundle folder or a "
+                          f".onnx file); --measured and --eval take one file each, repeated per file")
     return "checkpoint"
 
 

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 from typing import Callable
@@ -88,17 +89,19 @@ def read_measured(path: str | Path) -> dict:
         raise FormatError(f"{path}: missing key paths.{which}.stages / paths.{which}.fps")
     if not isinstance(run["stages"], dict):
         raise FormatError(f"{path}: paths.{which}.stages must be an object of stages")
-    if isinstance(run["fps"], bool) or not isinstance(run["fps"], (int, float)) or run["fps"] <= 0:
+    if isinstance(run["fps"], bool) or not isinstance(run["fps"], (int, float)) or not math.isfinite(run["fps"]) \
+            or run["fps"] <= 0:
         raise FormatError(f"{path}: paths.{which}.fps must be a number > 0, got {run['fps']!r}")
     stages = {}
     for name in (*STAGES, "total"):
         s = run["stages"].get(name)
-        if not isinstance(s, dict) or not isinstance(s.get("median_ms"), (int, float)):
-            raise FormatError(f"{path}: paths.{which}.stages.{name}.median_ms must be a number")
+        median = s.get("median_ms") if isinstance(s, dict) else None
+        if isinstance(median, bool) or not isinstance(median, (int, float)) or not math.isfinite(median) or median < 0:
+            raise FormatError(f"{path}: paths.{which}.stages.{name}.median_ms must be a number >= 0, got {median!r}")
         stages[name] = {"median_ms": float(s["median_ms"]), "p99_ms": s.get("p99_ms")}
     total = stages.pop("total")
     return {"stages": stages, "total": total, "fps": float(run["fps"]), "peak_rss_mb": run.get("peak_rss_mb"),
-            "bundle": doc["bundle"],
+            "bundle": doc["bundle"], "model": doc.get("model"), "preprocess": doc.get("preprocess"),
             "basis": f"measured on the device ({path.name}: {which} path, {doc.get('frames')} frames, "
                      f"providers {doc.get('providers')}, {_measured_where(doc.get('machine'))}, detector precision "
                      f"{doc.get('precision') or 'not recorded'})"}

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Callable
 
 from .._io import read_json
-from ..errors import FormatError
+from ..errors import ConfigError, FormatError
 from .candidates import count_candidate, discover
 from .ens import UNITS
 
@@ -79,9 +79,12 @@ def _accuracy(ev: dict | None) -> dict | None:
             "ap_adverse": ev["adverse"]["bev_ap"] if ev.get("adverse") else None, "nds": ev["nds"]}
 
 
+MATCHING_KEYS = ("model", "preprocess", "file")  # a --measured record's keys for matching it to its candidate
+
+
 def _latency(counted, target: Target, measured: dict | None, repeat: int, warmup: int, progress) -> dict:
-    if measured is not None:
-        return measured
+    if measured is not None:  # what matched it to the candidate is not latency
+        return {k: v for k, v in measured.items() if k not in MATCHING_KEYS}
     if target.latency == "measure":
         out = time_stages(counted.stages, repeat=repeat, warmup=warmup, progress=progress)
         out["basis"] += f"; runs {counted.timing}"
@@ -107,8 +110,20 @@ def _match_measured(files: list[Path], paths: list[Path]) -> dict[int, dict]:
                [i for i, p in enumerate(paths) if Path(m["bundle"]).name == p.name]
         if len(hits) != 1:
             raise FormatError(f"{f}: its bundle {m['bundle']!r} matches {len(hits)} of the candidates; expected one")
-        out[hits[0]] = m
+        if hits[0] in out:
+            raise FormatError(f"{f}: a second --measured file for candidate {paths[hits[0]]} (the first: "
+                              f"{out[hits[0]]['file']}); give one per candidate")
+        out[hits[0]] = {**m, "file": str(f)}
     return out
+
+
+def _check_measured_is_of(m: dict, counted) -> None:
+    """Refuse a bench JSON whose model or preprocessing is not the candidate's (where both are known)."""
+    for key in ("model", "preprocess"):
+        said, actual = m.get(key), getattr(counted, key)
+        if said is not None and actual is not None and said != actual:
+            raise FormatError(f"{m['file']}: measured {key} {said!r}, but candidate {counted.path} has {actual!r}; "
+                              f"--measured takes the bench of that candidate's bundle")
 
 
 def profile_candidates(candidates: list[Path], target: str | Path, *, data: Path | None = None,
@@ -120,6 +135,8 @@ def profile_candidates(candidates: list[Path], target: str | Path, *, data: Path
     ``progress(n, now=...)`` is called as each candidate is counted, evaluated and timed (3 steps each),
     and with ``n = 0`` for each frame evaluated and each timed run (``now`` says which).
     """
+    if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
+        raise ConfigError(f"profile: --repeat must be at least 1, got {repeat!r}")
     tgt = load_target(target)
     paths = discover([Path(p) for p in candidates])
     evals = list(evals or [])
@@ -135,6 +152,8 @@ def profile_candidates(candidates: list[Path], target: str | Path, *, data: Path
     for i, path in enumerate(paths):
         advance(0, now=f"{path.name}: counting")
         counted = count_candidate(path, dims)
+        if i in by_index:
+            _check_measured_is_of(by_index[i], counted)
         advance(1, now=f"{path.name}: evaluating")
         ev = eval_docs[i] if eval_docs else \
             (_evaluate(counted, data, _steps(advance, f"{path.name}: evaluating, frame")) if data is not None else None)

@@ -37,6 +37,7 @@ editable install), ``--target path/to/file.toml`` reads that file. A malformed f
 from __future__ import annotations
 
 import dataclasses
+import math
 import re
 import tomllib
 from pathlib import Path
@@ -117,7 +118,8 @@ def resolve_target(spec: str | Path) -> Path:
     return candidate
 
 
-def _get(table: dict, key: str, path: Path, section: str, kind, required: bool = True):
+def _get(table: dict, key: str, path: Path, section: str, kind, required: bool = True, positive: bool = False):
+    """``table[key]`` checked: a number is finite and >= 0 (> 0 where ``positive``: a rate the latency divides by)."""
     where = f"{section}.{key}" if section else key
     if key not in table:
         if required:
@@ -127,8 +129,10 @@ def _get(table: dict, key: str, path: Path, section: str, kind, required: bool =
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{path}: {where} must be a number, got {value!r} ({type(value).__name__})")
-        if value < 0:
-            raise ConfigError(f"{path}: {where} must be >= 0, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{path}: {where} must be a finite number, got {value!r}")
+        if value < 0 or (positive and value == 0):
+            raise ConfigError(f"{path}: {where} must be {'> 0' if positive else '>= 0'}, got {value!r}")
         return float(value)
     if not isinstance(value, kind):
         raise ConfigError(f"{path}: {where} must be a {kind.__name__}, got {value!r} ({type(value).__name__})")
@@ -193,7 +197,8 @@ def load_target(spec: str | Path) -> Target:
     budget_t = _section(doc, "budget", path)
     sources = _section(doc, "sources", path)
     peak = {k: v for k in PRECISIONS.values()
-            if (v := _get(compute, k, path, "compute", float, required=estimate and k == "fp32_tflops")) is not None}
+            if (v := _get(compute, k, path, "compute", float, required=estimate and k == "fp32_tflops",
+                          positive=True)) is not None}
     precision = _get(roofline, "precision", path, "roofline", str, required=False) or "fp32"
     if precision not in PRECISIONS:
         raise ConfigError(f"{path}: roofline.precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
@@ -210,7 +215,7 @@ def load_target(spec: str | Path) -> Target:
     return Target(
         name=_get(doc, "name", path, "", str), description=_get(doc, "description", path, "", str),
         latency=latency, peak_tera=peak,
-        bandwidth_gb_s=_get(memory, "bandwidth_gb_s", path, "memory", float, required=estimate),
+        bandwidth_gb_s=_get(memory, "bandwidth_gb_s", path, "memory", float, required=estimate, positive=True),
         capacity_gb=_get(memory, "capacity_gb", path, "memory", float, required=False),
         watts=_get(_section(doc, "power", path, required=False), "watts", path, "power", float, required=False),
         precision=precision,

@@ -44,6 +44,39 @@ def test_options_of_another_precision_are_refused(tmp_path, args, needle):
     assert_one_error_line(run_cli("export", tmp_path / "model.pt", *args), needle)
 
 
+@pytest.mark.parametrize("where, why", [("", "is the input"), ("0001", "lies inside the input"),
+                                        ("..", "holds the input")])
+def test_a_bundle_over_the_calibration_frames_is_refused_before_anything_is_read(tmp_path, where, why):
+    frames = tmp_path / "data" / "train"
+    (frames / "0001").mkdir(parents=True)
+    (frames / "0001" / "keep.txt").write_text("a frame")
+    out = (frames / where) if where else frames
+    for force in ((), ("--force",)):   # never, whatever --force says
+        ran = run_cli("export", tmp_path / "model.pt", "--precision", "int8", "--calibration", frames,
+                      "--out", out, *force)
+        assert_one_error_line(ran, f"the output {why}", "choose another --out")
+    assert (frames / "0001" / "keep.txt").read_text() == "a frame"
+
+
+def test_a_bundle_inside_the_checkpoints_training_dataset_is_refused_when_it_calibrates_there(tmp_path,
+                                                                                              monkeypatch):
+    import edgeradar.export.bundle as bundle_module
+    from edgeradar.errors import OutputError
+
+    data = tmp_path / "train"
+    data.mkdir()
+    monkeypatch.setattr(bundle_module, "load_checkpoint", lambda path: {"training": {"dataset": str(data)}})
+    with pytest.raises(OutputError, match=r"the output lies inside the input .*train\); choose another --out"):
+        bundle_module.export_bundle(tmp_path / "model.pt", data / "bundle", precision="int8")
+    assert list(data.iterdir()) == []   # refused before anything was written
+
+
+@pytest.mark.parametrize("value", ["0", "-4"])
+def test_max_points_below_one_is_refused_by_name(tmp_path, value):
+    assert_one_error_line(run_cli("export", tmp_path / "model.pt", "--max-points", value),
+                          f"--max-points {value}; expected an integer >= 1")
+
+
 def test_every_calibration_method_maps_to_onnxruntimes():
     from edgeradar.export.precision import ONNXRUNTIME_CALIBRATION
     from edgeradar_runtime.bundle_format import CALIBRATION_METHODS

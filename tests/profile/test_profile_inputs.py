@@ -90,3 +90,87 @@ def test_the_measured_basis_names_the_machine_that_ran_the_bench(tmp_path):
     del doc["machine"]
     (tmp_path / "bench.json").write_text(json.dumps(doc))
     assert "machine not recorded, detector precision fp32)" in read_measured(tmp_path / "bench.json")["basis"]
+
+
+def _bench_doc(bundle, fps=50.0, model=None):
+    stage = {"median_ms": 5.0}
+    run = {"stages": {s: stage for s in ("preprocess", "detector", "postprocess", "total")}, "fps": fps}
+    return {"bundle": str(bundle), "frames": 10, "paths": {"python": run, "c": None}, "model": model}
+
+
+@pytest.mark.parametrize("flag", ["--measured", "--eval", "--target", "--data"])
+def test_the_report_is_never_written_over_an_input(tmp_path, flag):
+    from ..faults.cli_helpers import assert_one_error_line, run_cli
+
+    given = {"--measured": tmp_path / "bench.json", "--eval": tmp_path / "ev.json",
+             "--target": tmp_path / "board.toml", "--data": tmp_path / "data"}[flag]
+    if flag == "--data":
+        given.mkdir()
+        report = given / "report.html"              # inside the dataset
+    else:
+        given.write_text("{}")
+        report = given
+    ran = run_cli("profile", tmp_path / "x.onnx", flag, given, "--report", report, "--force")
+    assert_one_error_line(ran, "choose another --report", "the output is the input" if report == given else
+                          "the output lies inside the input")
+    assert (given.read_text() == "{}") if given.is_file() else list(given.iterdir()) == []
+
+
+def test_a_report_path_that_is_a_folder_is_refused(tmp_path):
+    from ..faults.cli_helpers import assert_one_error_line, run_cli
+
+    (tmp_path / "adir").mkdir()
+    assert_one_error_line(run_cli("profile", tmp_path / "x.onnx", "--report", tmp_path / "adir", "--force"),
+                          "adir is a folder; --report takes a file's path")
+
+
+@pytest.mark.parametrize("repeat", [0, -1])
+def test_repeat_below_one_is_refused(tmp_path, repeat):
+    from edgeradar.errors import ConfigError
+    from edgeradar.profile import profile_candidates
+
+    with pytest.raises(ConfigError, match=rf"profile: --repeat must be at least 1, got {repeat}"):
+        profile_candidates([tmp_path / "x.onnx"], "cpu-here", repeat=repeat)
+
+
+@pytest.mark.parametrize("fps", [float("nan"), float("inf")])
+def test_a_measured_fps_that_is_not_finite_is_refused(tmp_path, fps):
+    from edgeradar.errors import FormatError
+    from edgeradar.profile.latency import read_measured
+
+    (tmp_path / "bench.json").write_text(json.dumps(_bench_doc("b", fps=fps)))
+    with pytest.raises(FormatError, match=r"paths.python.fps must be a number > 0"):
+        read_measured(tmp_path / "bench.json")
+
+
+def test_two_measured_files_for_one_candidate_are_refused(tmp_path):
+    from edgeradar.errors import FormatError
+    from edgeradar.profile import profile_candidates
+
+    for name in ("a.json", "b.json"):
+        (tmp_path / name).write_text(json.dumps(_bench_doc(tmp_path / "bundle")))
+    with pytest.raises(FormatError, match=r"b.json: a second --measured file for candidate .*bundle \(the first: "
+                                          r".*a.json\); give one per candidate"):
+        profile_candidates([tmp_path / "bundle"], "rtx3090", measured=[tmp_path / "a.json", tmp_path / "b.json"])
+
+
+def test_a_measured_bench_of_another_model_is_refused():
+    from types import SimpleNamespace
+
+    from edgeradar.errors import FormatError
+    from edgeradar.profile.run import _check_measured_is_of
+
+    candidate = SimpleNamespace(path="pp_bundle", model="pointpillars", preprocess="mfkde")
+    _check_measured_is_of({"file": "b.json", "model": "pointpillars", "preprocess": None}, candidate)  # unknown: ok
+    with pytest.raises(FormatError, match=r"b.json: measured model 'rtnh', but candidate pp_bundle has 'pointpillars'"):
+        _check_measured_is_of({"file": "b.json", "model": "rtnh", "preprocess": "mfkde"}, candidate)
+
+
+def test_a_json_file_given_as_a_candidate_says_what_it_is_not(tmp_path):
+    from edgeradar.errors import FormatError
+    from edgeradar.profile.candidates import kind_of
+
+    (tmp_path / "bench.json").write_text("{}")
+    with pytest.raises(FormatError, match=r"bench.json: a .json file is not a candidate .*--measured and --eval take "
+                                          r"one file each"):
+        kind_of(tmp_path / "bench.json")

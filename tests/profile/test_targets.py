@@ -44,6 +44,11 @@ def test_a_path_to_a_toml_file_is_a_target(tmp_path):
     (lambda s: s.replace("capacity_gb = 8.0", "capacity_gib = 8.0"),
      r"unknown key memory.capacity_gib \(known here: bandwidth_gb_s, capacity_gb\)"),
     (lambda s: s.replace('name = "mine"', 'name = "mine"\nlatencey = "estimate"'), "unknown key latencey"),
+    (lambda s: s.replace("fp32_tflops = 2.0", "fp32_tflops = 0.0"), r"compute.fp32_tflops must be > 0, got 0.0"),
+    (lambda s: s.replace("bandwidth_gb_s = 100.0", "bandwidth_gb_s = 0"), r"memory.bandwidth_gb_s must be > 0, got 0"),
+    (lambda s: s.replace("fp32_tflops = 2.0", "fp32_tflops = nan"), "compute.fp32_tflops must be a finite number"),
+    (lambda s: s.replace("min_fps = 10.0", "min_fps = inf"), r"budget.min_fps must be a finite number, got inf"),
+    (lambda s: s.replace("max_params = 5e6", "max_params = -1"), r"budget.max_params must be >= 0, got -1"),
 ])
 def test_malformed_files_name_the_file_and_the_key(tmp_path, edit, message):
     path = tmp_path / "bad.toml"
