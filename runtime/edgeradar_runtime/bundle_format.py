@@ -53,6 +53,7 @@ POINT_INPUTS = ("points", "counts", "poses", "timestamps")
 POINT_OUTPUTS = ("features", "valid")
 MODEL_INPUTS = ("points", "mask")
 MODEL_OUTPUTS = ("cls_logits", "box_deltas", "dir_logits", "dropped")
+MODEL_OUTPUT_DTYPES = ("float32", "float32", "float32", "int64")   # read in this order
 
 POINT_INPUT_COLUMNS = ("x", "y", "z", "rcs", "v_r")
 POINT_OUTPUT_COLUMNS = ("x", "y", "z", "v_r", "rcs", "rho", "dt")
@@ -74,6 +75,15 @@ BOX_COLUMNS = ("x", "y", "z", "l", "w", "h", "yaw")
 BOX_CODE = ("tx", "ty", "tz", "tl", "tw", "th", "tyaw", "vx", "vy")
 DIR_OFFSET = math.pi / 4           # OpenPCDet's dir_offset for two-bin direction classification
 DIR_BINS = 2
+
+# The manifest's ``postprocess`` entry (:class:`~.postprocess.PostProcess`): thresholds in [0, 1], box counts >= 1
+POSTPROCESS_UNIT_KEYS = ("score_threshold", "nms_iou")
+POSTPROCESS_COUNT_KEYS = ("pre_nms_max", "post_nms_max")
+
+# The manifest's ``anchors`` entry (:class:`AnchorSpec`), read as strictly as the C reader
+# (runtime/src/manifest.c, read_anchors) reads it: at most ER_MAX_ROTATIONS rotations and 1e8 cells.
+MAX_ANCHOR_ROTATIONS = 8
+MAX_ANCHOR_CELLS = 10 ** 8
 
 REFERENCE_DIR = "reference"
 REFERENCE_BOXES = f"{REFERENCE_DIR}/boxes.json"
@@ -240,11 +250,19 @@ def _check_box_coding(coding: dict, where: str) -> None:
 
 
 def check_postprocess(post: dict, where: str) -> None:
-    """Every decoding/NMS parameter present: a missing one is refused, never read as a default."""
-    for key in ("score_threshold", "nms_iou"):
-        if not math.isfinite(_need(post, key, "number", f"{where}: postprocess")):
+    """Every decoding/NMS parameter present and in range: a missing one is refused, never read as a default.
+
+    ``score_threshold`` is a sigmoid score and ``nms_iou`` an IoU, so both lie in [0, 1] (a
+    negative IoU threshold suppresses every overlapping pair: :func:`~.postprocess.rotated_nms`
+    takes one when called directly, a bundle never).
+    """
+    for key in POSTPROCESS_UNIT_KEYS:
+        value = _need(post, key, "number", f"{where}: postprocess")
+        if not math.isfinite(value):
             raise BundleError(f"{where}: postprocess {key!r} is {post[key]}; expected a finite number")
-    for key in ("pre_nms_max", "post_nms_max"):
+        if not 0 <= value <= 1:
+            raise BundleError(f"{where}: postprocess {key!r} is {value}; expected a number from 0 to 1")
+    for key in POSTPROCESS_COUNT_KEYS:
         if _need(post, key, "int", f"{where}: postprocess") < 1:
             raise BundleError(f"{where}: postprocess {key!r} is {post[key]}; expected at least 1")
 
@@ -327,3 +345,170 @@ def verify_files(bundle: str | Path, files: dict) -> None:
         if file_sha256(path) != info["sha256"]:
             raise BundleError(f"{path}: sha256 does not match the manifest (file changed or corrupt)")
 
+
+
+# ----------------------------------------------------------------------------- checks when a bundle opens
+#
+# validate_manifest checks each entry's type; a Pipeline opening a bundle also checks that the
+# entries agree with each other and with the graphs, before anything runs: the anchors
+# (read_anchors); each graph's inputs and outputs as the manifest declares them (a graph entry's
+# "inputs" / "outputs": [{"name", "dtype", "shape"}], a text axis being a named dynamic one) against
+# the layout the runtime feeds and reads (graph_layout; the C reader, runtime/src/manifest.c, checks
+# the same lists the same way); each onnxruntime session against those lists (GraphIO.agrees), and
+# the detector's outputs against the anchors (check_head).
+
+def _finite(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def read_anchors(entry: dict, where: str) -> AnchorSpec:
+    """The manifest's ``anchors`` as an :class:`AnchorSpec`; a BundleError naming the key and what it must be."""
+    expected = {
+        "bev_shape": f"2 whole numbers >= 1 (H cells along y, W along x; at most {MAX_ANCHOR_CELLS:,} cells)",
+        "x_range": "2 finite numbers, low < high (m)",
+        "y_range": "2 finite numbers, low < high (m)",
+        "size": "3 finite numbers > 0 (l, w, h in m)",
+        "z_center": "a finite number (m)",
+        "rotations": f"1 to {MAX_ANCHOR_ROTATIONS} finite numbers (the yaw of each anchor of a cell, rad)",
+    }
+    lengths = {"bev_shape": (2,), "x_range": (2,), "y_range": (2,), "size": (3,),
+               "rotations": range(1, MAX_ANCHOR_ROTATIONS + 1)}
+    for key, what in expected.items():
+        v = entry.get(key)
+        if key == "z_center":
+            ok = _finite(v)
+        else:
+            ok = isinstance(v, list) and len(v) in lengths[key] and all(map(_finite, v))
+        if ok and key == "bev_shape":
+            ok = all(b >= 1 and b == int(b) for b in v) and v[0] * v[1] <= MAX_ANCHOR_CELLS
+        elif ok and key in ("x_range", "y_range"):
+            ok = v[0] < v[1]
+        elif ok and key == "size":
+            ok = all(x > 0 for x in v)
+        if not ok:
+            shown = f"{v!r:.60}" if key in entry else "missing"
+            raise BundleError(f"{where}: manifest entry 'anchors' is malformed: anchors.{key} is {shown}; "
+                              f"expected {what}")
+    floats = {key: tuple(map(float, entry[key])) for key in ("x_range", "y_range", "size", "rotations")}
+    return AnchorSpec((int(entry["bev_shape"][0]), int(entry["bev_shape"][1])), floats["x_range"],
+                      floats["y_range"], floats["size"], float(entry["z_center"]), floats["rotations"])
+
+
+def _shape_text(shape) -> str:
+    axes = ["any" if d is None else str(d) for d in shape]
+    return f"({axes[0]},)" if len(axes) == 1 else f"({', '.join(axes)})"
+
+
+@dataclasses.dataclass(frozen=True)
+class GraphIO:
+    """One graph input or output: ``name`` (None: any, outputs being read in order), numpy ``dtype``
+    (None: any) and ``shape`` (None: any rank; per axis a size, an axis name (dynamic), or None: any size)."""
+
+    name: str | None
+    dtype: str | None
+    shape: tuple | None
+
+    def describe(self) -> str:
+        shape = "of any shape" if self.shape is None else _shape_text(self.shape)
+        return " ".join(x for x in (self.name, self.dtype or "any type", shape) if x)
+
+    def accepts(self, declared: "GraphIO") -> bool:
+        """``declared`` has this layout's type and shape (a named axis only where any size goes, as in C)."""
+        if self.dtype is not None and declared.dtype != self.dtype:
+            return False
+        return self.shape is None or (len(declared.shape) == len(self.shape) and
+                                      all(w is None or d == w for d, w in zip(declared.shape, self.shape)))
+
+    def agrees(self, declared: "GraphIO") -> bool:
+        """A graph's own input or output has the declared name, type and rank, and its sizes where both are fixed."""
+        return (self.name, self.dtype, len(self.shape)) == (declared.name, declared.dtype, len(declared.shape)) and \
+            all(not (_is_int(g) and _is_int(d)) or g == d for g, d in zip(self.shape, declared.shape))
+
+
+def graph_layout(manifest: dict) -> dict[str, tuple[tuple[GraphIO, ...], tuple[GraphIO, ...], str]]:
+    """Per graph entry (``preprocess``, ``model``): the inputs the runtime feeds, the outputs it reads, and
+    the manifest keys they follow from."""
+    pre = manifest["preprocess"]
+    c = len(manifest["model"]["features"])
+    if pre["kind"] == "tensor":
+        pre_io = ((GraphIO(TENSOR_INPUT, "float32", tuple(pre["shape"])),),
+                  (GraphIO(None, "float32", (None, c)), GraphIO(None, None, ())),
+                  "preprocess.shape and model.features")
+    else:
+        f, p = pre["frames"], pre["max_points"]
+        points, counts, poses, timestamps = POINT_INPUTS
+        pre_io = ((GraphIO(points, "float32", (f, p, len(POINT_INPUT_COLUMNS))), GraphIO(counts, "int64", (f,)),
+                   GraphIO(poses, "float64", (f, 4, 4)), GraphIO(timestamps, "float64", (f,))),
+                  (GraphIO(None, "float32", (f * p, c)), GraphIO(None, "bool", (f * p,))),
+                  "preprocess.frames, preprocess.max_points and model.features")
+    points, mask = MODEL_INPUTS
+    model_io = ((GraphIO(points, "float32", (None, c)), GraphIO(mask, "bool", (None,))),
+                tuple(GraphIO(None, dtype, None) for dtype in MODEL_OUTPUT_DTYPES), "model.features")
+    return {"preprocess": pre_io, "model": model_io}
+
+
+def _declared(section: dict, key: str, side: str, where: str) -> tuple[GraphIO, ...]:
+    out = []
+    for e in _need(section, side, list, f"{where}: {key}"):
+        shape = e.get("shape") if isinstance(e, dict) else None
+        if not (isinstance(e, dict) and isinstance(e.get("name"), str) and isinstance(e.get("dtype"), str) and
+                isinstance(shape, list) and all(isinstance(d, str) or (_finite(d) and d >= 0 and d == int(d))
+                                                for d in shape)):
+            raise BundleError(f"{where}: {key}.{side} entry {e!r:.80}; expected {{name, dtype, shape}} with a shape "
+                              f"of sizes and axis names")
+        out.append(GraphIO(e["name"], e["dtype"], tuple(d if isinstance(d, str) else int(d) for d in shape)))
+    return tuple(out)
+
+
+def _match(got: tuple[GraphIO, ...], want: tuple[GraphIO, ...], what: str, expected: str) -> None:
+    """Declared ``got`` against the layout ``want``: inputs by name (all named), outputs in order."""
+    names = [w.name for w in want]
+    by_name = all(names)
+    if len(got) != len(want) or (by_name and sorted(g.name for g in got) != sorted(names)):
+        raise BundleError(f"{what} declares {', '.join(g.describe() for g in got) or 'none'}; {expected} "
+                          f"{', '.join(w.describe() for w in want)}")
+    for g in sorted(got, key=lambda g: names.index(g.name)) if by_name else got:
+        w = want[names.index(g.name)] if by_name else want[got.index(g)]
+        if not w.accepts(g):
+            raise BundleError(f"{what} declares {g.describe()}; {expected} {w.describe()}")
+
+
+def check_declared_io(manifest: dict, where: str) -> dict[str, tuple[tuple[GraphIO, ...], tuple[GraphIO, ...]]]:
+    """Each graph entry's declared ``(inputs, outputs)``; a BundleError unless they are what the runtime feeds and reads."""
+    declared = {}
+    for key, (want_in, want_out, keys) in graph_layout(manifest).items():
+        ins, outs = (_declared(manifest[key], key, side, where) for side in ("inputs", "outputs"))
+        expected = f"this runtime (from {keys}) expects"
+        _match(ins, want_in, f"{where}: {key}.inputs", expected)
+        _match(outs, want_out, f"{where}: {key}.outputs", expected)
+        declared[key] = (ins, outs)
+    return declared
+
+
+def check_graph_io(graph: str, key: str, own: tuple[tuple[GraphIO, ...], tuple[GraphIO, ...]], declared) -> None:
+    """A graph's own ``(inputs, outputs)`` (its onnxruntime session's) against those the manifest declares."""
+    for side, got, want in zip(("inputs", "outputs"), own, declared):
+        order = (lambda ios: sorted(ios, key=lambda io: io.name)) if side == "inputs" else list   # outputs: in order
+        got, want = order(got), order(want)
+        if [g.name for g in got] != [w.name for w in want]:
+            raise BundleError(f"{graph}: the graph's {side} are {', '.join(g.name for g in got)}; the manifest's "
+                              f"{key}.{side} declares {', '.join(w.name for w in want)} (not the {key} graph?)")
+        for g, w in zip(got, want):
+            if not g.agrees(w):
+                raise BundleError(f"{graph}: the graph's {side[:-1]} is {g.describe()}; the manifest's {key}.{side} "
+                                  f"declares {w.describe()}")
+
+
+def head_shapes(anchors: AnchorSpec) -> tuple[tuple[int, ...], ...]:
+    """The shapes of the detector's outputs (MODEL_OUTPUTS, in order) that ``anchors`` decode."""
+    a, (h, w) = anchors.per_cell, anchors.bev_shape
+    return (a, h, w), (a * len(BOX_CODE), h, w), (a * DIR_BINS, h, w), (2,)
+
+
+def check_head(anchors: AnchorSpec, outputs: tuple[GraphIO, ...], graph: str, where: str) -> None:
+    """The detector graph's head outputs against the anchors: the sizes fixed in the graph must be theirs."""
+    for out, shape in zip(outputs[:3], head_shapes(anchors)):
+        if len(out.shape) != len(shape) or any(_is_int(d) and d != s for d, s in zip(out.shape, shape)):
+            raise BundleError(f"{where}: anchors.bev_shape {list(anchors.bev_shape)} and anchors.rotations "
+                              f"({anchors.per_cell} per cell) decode {out.name} {_shape_text(shape)}; {graph} "
+                              f"outputs {_shape_text(out.shape)}")

@@ -6,7 +6,9 @@
 
 common options: ``--providers LIST`` (comma list; default ``EDGERADAR_PROVIDERS``, else CPU),
 ``--threads N``. ``--json`` prints one strict-JSON object (``null``, never ``NaN``). Errors
-print one ``error: ...`` line and exit 2; ``check`` exits 1 when boxes differ; Ctrl-C exits 130.
+print one ``error: ...`` line and exit 2; ``check`` exits 1 when boxes differ; Ctrl-C exits 130;
+a reader that closes stdout early (``| head``) ends the command quietly with 141 (128 + SIGPIPE,
+what a program killed by the signal gives).
 argparse, not typer: the runtime depends on numpy and onnxruntime only.
 """
 
@@ -22,7 +24,7 @@ from .bench import DEFAULT_FRAMES, DEFAULT_WARMUP, bench_bundle
 from .errors import EdgeRadarRuntimeError, RuntimeInputError
 from .strict_json import finite_or_null
 
-EXIT_USAGE, EXIT_MISMATCH, EXIT_INTERRUPTED = 2, 1, 130
+EXIT_USAGE, EXIT_MISMATCH, EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 2, 1, 130, 141
 TEMP_FOLDER = object()   # --profile-dir without a folder: profile_bundle makes a temporary one
 PRINTED_OPS = 5          # operator types the text output names per graph
 
@@ -31,17 +33,22 @@ def _json_text(obj) -> str:
     return json.dumps(finite_or_null(obj), indent=2, allow_nan=False) + "\n"
 
 
-def _write_output(path: Path, text: str, inputs: list[Path], force: bool) -> None:
-    """Write ``text`` to ``path`` through a temporary name, with the umask's permissions."""
-    resolved = path.resolve()
-    for inp in inputs:
-        inp = inp.resolve()
-        if resolved == inp or inp in resolved.parents:
-            raise RuntimeInputError(f"--out {path}: is an input (or inside one); choose another file")
+def _check_output(path: Path, inputs: list[Path], force: bool) -> None:
+    """Refuse an ``--out`` that is an input or inside one, a folder, or (without ``force``) an existing file."""
+    from .inputs import check_not_an_input
+
+    check_not_an_input("--out", path, inputs, "file")
+    if path.is_dir():
+        raise RuntimeInputError(f"--out {path}: is a folder; name a file (the JSON object is one file)")
     if path.exists() and not force:
         raise RuntimeInputError(f"--out {path}: exists; choose another file or pass --force")
     if not path.parent.is_dir():
         raise RuntimeInputError(f"--out {path}: folder {path.parent} does not exist")
+
+
+def _write_output(path: Path, text: str, inputs: list[Path], force: bool) -> None:
+    """Write ``text`` to ``path`` through a temporary name, with the umask's permissions."""
+    _check_output(path, inputs, force)   # again: the run took a while
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
@@ -50,31 +57,56 @@ def _write_output(path: Path, text: str, inputs: list[Path], force: bool) -> Non
         os.replace(tmp, path)
     except PermissionError:
         raise RuntimeInputError(f"--out {path}: folder {path.parent} is not writable") from None
+    except OSError as exc:
+        raise RuntimeInputError(f"--out {path}: cannot be written ({exc.strerror or type(exc).__name__})") from None
     finally:
         tmp.unlink(missing_ok=True)
 
 
 # ----------------------------------------------------------------------------- run
 
+def _check_input(inp: Path, kind: str) -> None:
+    from .inputs import TENSOR_SUFFIXES
+
+    if not inp.exists():
+        raise RuntimeInputError(f"{inp}: does not exist")
+    if kind == "tensor" and (inp.suffix not in TENSOR_SUFFIXES or not inp.is_file()):
+        raise RuntimeInputError(f"{inp}: a tensor bundle reads tensor files ({', '.join(TENSOR_SUFFIXES)})")
+    if kind == "points" and not inp.is_dir():
+        raise RuntimeInputError(f"{inp}: a point bundle reads point sequence folders (radar/, poses.txt, "
+                                f"timestamps.txt)")
+
+
+def _detect(name: str, call, *args):
+    """``call(*args)``; a RuntimeInputError then names the input file it came from."""
+    try:
+        return _record(name, call(*args))
+    except RuntimeInputError as exc:
+        raise RuntimeInputError(f"{name}: {exc}") from None
+
+
 def run_inputs(bundle: str | Path, inputs: list[str | Path], providers=None, threads: int | None = None) -> dict:
-    """Detections of every input (tensor files, or point sequence folders each replayed from a reset)."""
-    from .inputs import TENSOR_SUFFIXES, read_point_sequence, read_tensor_file
+    """Detections of every input (tensor files, or point sequence folders each replayed from a reset).
+
+    Every input is checked to exist and be of the bundle's kind before the first runs; an input
+    the pipeline refuses (NaN, shape, order, too many points) is named in the error: the tensor
+    file, or the point frame's file in its sequence folder.
+    """
+    from .inputs import read_point_sequence, read_tensor_file
     from .pipeline import Pipeline
 
     pipe = Pipeline(bundle, providers=providers, threads=threads)
+    inputs = [Path(inp) for inp in inputs]
+    for inp in inputs:
+        _check_input(inp, pipe.kind)
     frames = []
-    for inp in map(Path, inputs):
+    for inp in inputs:
         if pipe.kind == "tensor":
-            if inp.suffix not in TENSOR_SUFFIXES or not inp.is_file():
-                raise RuntimeInputError(f"{inp}: a tensor bundle reads tensor files ({', '.join(TENSOR_SUFFIXES)})")
-            frames.append(_record(str(inp), pipe.detect_tensor(read_tensor_file(inp))))
+            frames.append(_detect(str(inp), pipe.detect_tensor, read_tensor_file(inp)))
             continue
-        if not inp.is_dir():
-            raise RuntimeInputError(f"{inp}: a point bundle reads point sequence folders (radar/, poses.txt, "
-                                    f"timestamps.txt)")
         pipe.reset()
         for name, points, pose, stamp in read_point_sequence(inp):
-            frames.append(_record(name, pipe.push(points, pose, stamp)))
+            frames.append(_detect(name, pipe.push, points, pose, stamp))
     return {"bundle": str(bundle), "kind": pipe.kind, "class": pipe.class_name, "providers": pipe.providers,
             "frames": frames}
 
@@ -135,8 +167,15 @@ def _print_check(r: dict) -> None:
 
 # ----------------------------------------------------------------------------- parser
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse, with a usage error as one ``error:`` line naming the command (exit 2), as every other error."""
+
+    def error(self, message):
+        self.exit(EXIT_USAGE, f"error: {self.prog}: {message} (see --help)\n")
+
+
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="edgeradar-runtime", description="Run, benchmark and check edgeradar bundles "
+    ap = _OneLineParser(prog="edgeradar-runtime", description="Run, benchmark and check edgeradar bundles "
                                  "(numpy + onnxruntime; the C library side by side when it is built).")
     sub = ap.add_subparsers(dest="command", required=True)
 
@@ -174,6 +213,8 @@ def _parser() -> argparse.ArgumentParser:
 def _dispatch(args) -> int:
     opts = {"providers": args.providers, "threads": args.threads}
     if args.command == "run":
+        if args.out is not None:
+            _check_output(args.out, [args.bundle, *args.inputs], args.force)   # before the run, not after it
         result = run_inputs(args.bundle, args.inputs, **opts)
         if args.out is not None:
             _write_output(args.out, _json_text(result), [args.bundle, *args.inputs], args.force)
@@ -186,7 +227,7 @@ def _dispatch(args) -> int:
         if args.profile_dir is not None and args.profile_dir is not TEMP_FOLDER:
             from .op_profile import check_profile_dir
 
-            check_profile_dir(args.profile_dir, args.force)  # refused before the timed run, not after it
+            check_profile_dir(args.profile_dir, args.force, args.bundle)  # refused before the timed run, not after it
         result = bench_bundle(args.bundle, frames=args.frames, warmup=args.warmup, use_c=args.use_c, **opts)
         if args.profile_dir is not None:
             from .op_profile import profile_bundle
@@ -214,13 +255,30 @@ def main(argv: list[str] | None = None) -> int:
     """Console entry point (``edgeradar-runtime``); returns the exit status."""
     args = _parser().parse_args(argv)   # usage errors: argparse prints them and exits 2
     try:
-        return _dispatch(args)
+        code = _dispatch(args)
+        sys.stdout.flush()   # here, where a closed pipe is caught, not at the interpreter's exit
+        return code
     except EdgeRadarRuntimeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print("error: interrupted; no output written", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        _drop_stdout()
+        return EXIT_BROKEN_PIPE
+
+
+def _drop_stdout() -> None:
+    """The reader closed stdout (``| head -1``): what is still buffered cannot be written, so point the
+    stdout descriptor at /dev/null, and the interpreter's last flush does not fail with a traceback."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):   # a stdout without a descriptor: nothing flushes to a pipe
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,9 @@
   ``radar/*.bin`` (float32 x, y, z, rcs, v_r per point, files in name order),
   ``poses.txt`` (one 3x4 row-major sensor-to-world matrix a line), ``timestamps.txt``.
 
-Every problem is a :class:`~.errors.RuntimeInputError` naming the file (and line).
+Every problem is a :class:`~.errors.RuntimeInputError` naming the file (and line). What the
+commands write (``run --out``, ``bench --profile-dir``) is never an input nor inside one
+(:func:`check_not_an_input`).
 """
 
 from __future__ import annotations
@@ -22,6 +24,14 @@ from .bundle_format import POINT_INPUT_COLUMNS
 from .errors import RuntimeInputError
 
 TENSOR_SUFFIXES = (".npy", ".mat")
+
+
+def check_not_an_input(option: str, out: str | Path, inputs, what: str) -> None:
+    """Refuse an output path (``option``'s) that is one of ``inputs`` or inside one, even with --force."""
+    resolved = Path(out).resolve()
+    for inp in map(Path, inputs):
+        if resolved == inp.resolve() or inp.resolve() in resolved.parents:
+            raise RuntimeInputError(f"{option} {out}: is an input ({inp}) or inside one; choose another {what}")
 
 
 def read_tensor_file(path: str | Path) -> np.ndarray:

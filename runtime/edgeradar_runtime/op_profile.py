@@ -5,7 +5,7 @@
 onnxruntime's profiler on, and writes onnxruntime's own JSON profile (Chrome trace format,
 one event per operator run) of each graph into a folder: ``preprocess.onnxruntime-profile.json``
 and ``model.onnxruntime-profile.json``; with no folder given, a fresh temporary one
-(``tempfile``), never the working directory. Profiling adds its own overhead, so this is a
+(``tempfile``), never the working directory; never the bundle or a folder inside it. Profiling adds its own overhead, so this is a
 separate run after the benchmark's timed one; its shares, not its absolute times, are the result.
 
 The summary per graph counts the timed frames only (the warm-up runs are skipped by their
@@ -30,6 +30,7 @@ import numpy as np
 
 from .bench import DEFAULT_FRAMES, DEFAULT_WARMUP, bench_setup, time_memory_pass, timed_frames
 from .errors import RuntimeInputError
+from .inputs import check_not_an_input
 from .pipeline import GRAPHS, Pipeline
 
 PROFILE_SUFFIX = ".onnxruntime-profile.json"
@@ -84,9 +85,11 @@ def summarise_profile(path: str | Path, skip_runs: int = 0) -> dict:
             "nodes": rows(by_node, "node")[:TOP_NODES]}
 
 
-def check_profile_dir(out_dir: str | Path, force: bool) -> Path:
-    """Refuse a ``--profile-dir`` that is a file or holds profiles (unless ``force``), before any work is done."""
+def check_profile_dir(out_dir: str | Path, force: bool, bundle: str | Path) -> Path:
+    """Refuse a ``--profile-dir`` that is a file or holds profiles (unless ``force``), or is ``bundle`` or inside it
+    (even with ``force``: the profiler never writes into its input), before any work is done."""
     out_dir = Path(out_dir)
+    check_not_an_input("--profile-dir", out_dir, [bundle], "folder")
     if out_dir.exists() and not out_dir.is_dir():
         raise RuntimeInputError(f"--profile-dir {out_dir}: exists and is not a folder")
     existing = [p for p in profile_files(out_dir).values() if p.exists()]
@@ -96,10 +99,10 @@ def check_profile_dir(out_dir: str | Path, force: bool) -> Path:
     return out_dir
 
 
-def _output_dir(out_dir: str | Path | None, force: bool) -> Path:
+def _output_dir(out_dir: str | Path | None, force: bool, bundle: Path) -> Path:
     if out_dir is None:
         return Path(tempfile.mkdtemp(prefix="edgeradar-profile-"))
-    out_dir = check_profile_dir(out_dir, force)
+    out_dir = check_profile_dir(out_dir, force, bundle)
     out_dir.mkdir(parents=True, exist_ok=True)
     return out_dir
 
@@ -109,7 +112,7 @@ def profile_bundle(bundle: str | Path, out_dir: str | Path | None = None, frames
     """Profile ``bundle``'s graphs by operator (see the module docstring); returns the summary."""
     bundle, manifest, kind, providers, threads, inputs, source = bench_setup("profile", bundle, frames, warmup,
                                                                             providers, threads)
-    out_dir = _output_dir(out_dir, force)
+    out_dir = _output_dir(out_dir, force, bundle)
     targets = profile_files(out_dir)
     memory_pass = []
     with tempfile.TemporaryDirectory(dir=out_dir, prefix=".profile-tmp-") as tmp:

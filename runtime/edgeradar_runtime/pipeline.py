@@ -1,7 +1,9 @@
 """Run a bundle on the vehicle: preprocessing graph, detector graph, decoding and NMS.
 
 numpy + onnxruntime only. A :class:`Pipeline` opens a bundle folder written by
-``edgeradar export`` (checking its manifest, format version and the sha256 of every graph), then:
+``edgeradar export`` (checking its manifest, format version, anchors and the sha256 of every
+graph, and that each graph's inputs and outputs are those the manifest declares and the
+runtime feeds and reads: :func:`~.bundle_format.check_declared_io`), then:
 
 - tensor bundles (P3DP / percentile / CFAR): ``detect_tensor(drae)`` on one 4D radar tensor;
 - point bundles (none / align / DoppDrive / MF-KDE): ``push(points, pose, timestamp)`` per
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import threading
 import time
 from pathlib import Path
@@ -29,11 +32,12 @@ from pathlib import Path
 import numpy as np
 
 from .bundle_format import (
-    POINT_INPUTS, TENSOR_AXES, TENSOR_INPUT, file_sha256, read_manifest, verify_files,
+    MANIFEST, POINT_INPUTS, TENSOR_AXES, TENSOR_INPUT, GraphIO, check_declared_io, check_graph_io, check_head,
+    file_sha256, head_shapes, read_anchors, read_manifest, verify_files,
 )
 from .errors import BundleError, RuntimeInputError
 from .frames import FrameHistory, as_real_array
-from .postprocess import AnchorSpec, PostProcess, postprocess
+from .postprocess import PostProcess, postprocess
 from .providers import resolve_providers, resolve_threads, session_options
 
 __all__ = ["Detections", "Pipeline", "file_sha256", "read_manifest"]
@@ -67,6 +71,19 @@ def _locked(method):
     return wrapper
 
 
+# onnxruntime's element type names -> numpy's (the manifest's dtypes); another stays as onnxruntime names it
+_ORT_DTYPES = {"tensor(float)": "float32", "tensor(double)": "float64", "tensor(float16)": "float16",
+              "tensor(int64)": "int64", "tensor(int32)": "int32", "tensor(int8)": "int8", "tensor(uint8)": "uint8",
+              "tensor(bool)": "bool"}
+
+
+def _session_io(session) -> tuple[tuple[GraphIO, ...], tuple[GraphIO, ...]]:
+    """An onnxruntime session's own ``(inputs, outputs)`` (a dynamic axis: its name, or None)."""
+    def io(args):
+        return tuple(GraphIO(a.name, _ORT_DTYPES.get(a.type, a.type), tuple(a.shape)) for a in args)
+    return io(session.get_inputs()), io(session.get_outputs())
+
+
 def _from_dict(cls, entry: dict, key: str, where: Path):
     try:
         return cls.from_dict(entry)
@@ -95,6 +112,9 @@ class Pipeline:
 
         self.bundle = Path(bundle)
         self.manifest = read_manifest(self.bundle)
+        manifest_path = self.bundle / MANIFEST
+        self.anchors = read_anchors(self.manifest["anchors"], str(manifest_path))
+        declared = check_declared_io(self.manifest, str(manifest_path))
         files = self.manifest["files"]
         if verify:
             verify_files(self.bundle, files)
@@ -114,10 +134,13 @@ class Pipeline:
             except Exception as exc:
                 raise BundleError(f"{path}: onnxruntime cannot load the graph: "
                                   f"{str(exc).splitlines()[0][:200]}") from None
+            check_graph_io(str(path), key, _session_io(sessions[-1]), declared[key])
         self.pre, self.model = sessions
+        self._model_path = self.bundle / self.manifest["model"]["graph"]
+        check_head(self.anchors, _session_io(self.model)[1], str(self._model_path), str(manifest_path))
+        self._head_shapes = head_shapes(self.anchors)
+        self._model_outputs = [o.name for o in self.model.get_outputs()]
         self.kind = self.manifest["preprocess"]["kind"]
-        manifest_path = self.bundle / "manifest.json"
-        self.anchors = _from_dict(AnchorSpec, self.manifest["anchors"], "anchors", manifest_path)
         self.post = _from_dict(PostProcess, self.manifest["postprocess"], "postprocess", manifest_path)
         self.class_name = self.manifest["class"]
         self.features = tuple(self.manifest["model"]["features"])
@@ -143,7 +166,12 @@ class Pipeline:
         if not np.all(np.isfinite(points[mask])):   # padding rows (mask False) are never read
             raise RuntimeInputError("detect_points: points hold NaN/Inf")
         t0 = time.perf_counter()
-        cls, box, direction, dropped = self.model.run(None, {"points": points, "mask": mask})
+        outputs = self.model.run(None, {"points": points, "mask": mask})
+        for name, value, shape in zip(self._model_outputs, outputs, self._head_shapes):  # a graph of dynamic axes
+            if value.size != math.prod(shape):
+                raise BundleError(f"{self._model_path}: output {name} has {value.size} values; the manifest's "
+                                  f"anchors decode {math.prod(shape)} {shape}")
+        cls, box, direction, dropped = outputs
         t1 = time.perf_counter()
         d = postprocess(cls, box, direction, self.anchors, self.post)
         t2 = time.perf_counter()

@@ -19,6 +19,7 @@ from edgeradar_runtime.clib import CPipeline
 from edgeradar_runtime.example_program import run_program, write_tensor_frames
 
 from .helpers import HERE, RUNTIME, compile_c, write_point_frames
+from ..runtime.bundle_edits import edit_manifest as _edit_manifest
 
 TOLERANCE = 1e-4
 CODES = {name: code for code, name in clib.ER_CODES.items()}
@@ -171,14 +172,6 @@ def test_many_pipelines_in_many_threads_give_the_same_boxes(c_build, point_bundl
 
 
 # ------------------------------------------------------------------------------------- bad input
-
-def _edit_manifest(bundle, edit):
-    path = bundle / "manifest.json"
-    manifest = json.loads(path.read_text())
-    edit(manifest)
-    path.write_text(json.dumps(manifest))
-    return bundle
-
 
 def _bundle_copy(src, dst):
     shutil.copytree(src, dst)
