@@ -117,10 +117,10 @@ def check_output(out: str | os.PathLike, force: bool = False, inputs: Iterable[s
         why = _overlap(resolved, Path(inp).resolve())
         if why:
             raise OutputError(f"{out}: the output {why} ({inp}); choose another {flag}")
-    if out.exists() and not force:
-        raise OutputError(f"{out} exists; choose another {flag} or pass --force")
     if expects_file and out.is_dir():
         raise OutputError(f"{out} is a folder; {flag} takes a file's path")
+    if out.exists() and not force:
+        raise OutputError(f"{out} exists; choose another {flag} or pass --force")
     _writable_folder(out)
     remove_stale_temporaries(out)
     return out

@@ -326,7 +326,7 @@ def bench_speed_cmd(
     only: str = typer.Option("tensor", "--only", help="tensor (full-size K-Radar tensor), points, detectors "
                              "(every model: ONNX vs torch eager, latency against occupied pillars), or nms (the "
                              "runtime's rotated NMS in rounds against box by box)."),
-    repeat: int = typer.Option(7, "--repeat", help="Interleaved timed runs per contender (median reported)."),
+    repeat: int = typer.Option(7, "--repeat", min=1, help="Interleaved timed runs per contender (median reported)."),
     exporter: Optional[str] = typer.Option(None, "--exporter", help="ONNX exporter: dynamo, torchscript, or auto "
                                            "(the one edgeradar export uses for that graph: dynamo for tensor graphs, "
                                            "torchscript for point graphs, by measurement) [default: auto]. Not "
@@ -452,7 +452,7 @@ def bench_eval_cmd(
 
 @bench_app.command("sim")
 def bench_sim_cmd(
-    repeat: int = typer.Option(5, "--repeat", help="Timed runs per step (median reported)."),
+    repeat: int = typer.Option(5, "--repeat", min=1, help="Timed runs per step (median reported)."),
     seed: int = typer.Option(0, "--seed", min=0, help="Scene seed."),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON (default: a table)."),
 ) -> None:
@@ -730,7 +730,7 @@ def profile_cmd(
                                                   "output taken on the device; used instead of the estimate."),
     dim: Optional[list[str]] = typer.Option(None, "--dim", help="NAME=N: a representative size for a symbolic "
                                             "input dim of a bare .onnx (e.g. num_points=1000)."),
-    repeat: int = typer.Option(20, "--repeat", help="Timed runs per candidate on a measure target (cpu-here)."),
+    repeat: int = typer.Option(20, "--repeat", min=1, help="Timed runs per candidate on a measure target (cpu-here)."),
     report: Optional[Path] = typer.Option(None, "--report", help="Write a self-contained HTML report here."),
     force: bool = typer.Option(False, "--force", help="Replace an existing --report file."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
@@ -744,8 +744,9 @@ def profile_cmd(
 
     paths = discover(list(candidates or []))
     if report is not None:  # never over an input: a candidate, a dataset, a saved eval or bench, a target file
-        target_file = Path(target) if Path(target).suffix == ".toml" else None
-        check_output(report, force, [*paths, data, *(evals or []), *(measured or []), target_file],
+        from .profile.targets import resolve_target
+
+        check_output(report, force, [*paths, data, *(evals or []), *(measured or []), resolve_target(target)],
                      flag="--report", expects_file=True)
     with progress_bar("profile", 3 * len(paths), enabled=not as_json) as adv:
         result = profile_candidates(paths, target, data=data, evals=list(evals or []),
@@ -1042,8 +1043,10 @@ def _usage_line(exc) -> str | None:
     """A usage error (bad option value, unknown option, missing argument) as one line naming the command,
     or None where the exception carries no message of its own."""
     format_message = getattr(exc, "format_message", None)
-    text = format_message().strip() if format_message is not None else ""
-    if not text:  # a group called without its command: its help is shown instead
+    if format_message is None or type(exc).__name__ == "NoArgsIsHelpError":  # a group without its command: help
+        return None
+    text = format_message().strip()
+    if not text:
         return None
     ctx = getattr(exc, "ctx", None)
     where = f"{ctx.command_path}: " if ctx is not None else ""
@@ -1070,7 +1073,7 @@ def main() -> None:
     atexit.unregister(_ignore_ctrl_c)
     atexit.register(_ignore_ctrl_c)
     try:
-        code = app(standalone_mode=False)  # returns the exit code typer would have exited with (130 on Ctrl-C)
+        code = app(standalone_mode=False, prog_name="edgeradar")  # returns the exit code typer would have exited with (130 on Ctrl-C)
     except KeyboardInterrupt:  # outside the command itself (typer turns one inside it into exit code 130)
         code = INTERRUPTED
     except EdgeRadarError as exc:

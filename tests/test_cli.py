@@ -125,3 +125,10 @@ def test_a_negative_seed_is_refused_by_name(args, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert_one_error_line(_run(*args, "--seed", "-1"), "Invalid value for '--seed'", "greater than or equal to 0")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_group_without_its_command_shows_its_help_and_help_exits_0():
+    bare = _run("simulate")
+    assert bare.returncode == 2 and "tensor" in bare.stdout + bare.stderr and "error:" not in bare.stderr
+    helped = _run("export", "--help")
+    assert helped.returncode == 0 and "Usage" in helped.stdout and helped.stderr == ""

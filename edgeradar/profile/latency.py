@@ -102,6 +102,7 @@ def read_measured(path: str | Path) -> dict:
     total = stages.pop("total")
     return {"stages": stages, "total": total, "fps": float(run["fps"]), "peak_rss_mb": run.get("peak_rss_mb"),
             "bundle": doc["bundle"], "model": doc.get("model"), "preprocess": doc.get("preprocess"),
+            "precision": doc.get("precision"),
             "basis": f"measured on the device ({path.name}: {which} path, {doc.get('frames')} frames, "
                      f"providers {doc.get('providers')}, {_measured_where(doc.get('machine'))}, detector precision "
                      f"{doc.get('precision') or 'not recorded'})"}
@@ -111,5 +112,6 @@ def _measured_where(machine) -> str:
     """The bench JSON's ``machine`` in a few words: the processor, its cores, the runtime's version."""
     if not isinstance(machine, dict):
         return "machine not recorded"   # a bench JSON of a runtime before it was recorded
-    return (f"on {machine.get('cpu_model') or 'an unnamed processor'} ({machine.get('cpus')} cores), "
+    cores = f"{machine['cpus']} cores" if isinstance(machine.get("cpus"), int) else "cores not recorded"
+    return (f"on {machine.get('cpu_model') or 'an unnamed processor'} ({cores}), "
             f"edgeradar-runtime {machine.get('edgeradar_runtime')}")

@@ -21,7 +21,7 @@ from typing import Callable
 
 from .._io import read_json
 from ..errors import ConfigError, FormatError
-from .candidates import count_candidate, discover
+from .candidates import count_candidate, discover, kind_of
 from .ens import UNITS
 
 # the units of the JSON's own fields (ENS's terms are rescaled inside ens(): "ens" says how)
@@ -79,7 +79,8 @@ def _accuracy(ev: dict | None) -> dict | None:
             "ap_adverse": ev["adverse"]["bev_ap"] if ev.get("adverse") else None, "nds": ev["nds"]}
 
 
-MATCHING_KEYS = ("model", "preprocess", "file")  # a --measured record's keys for matching it to its candidate
+MEASURED_CLAIMS = ("model", "preprocess", "precision")  # what a bench says it timed, checked against its candidate
+MATCHING_KEYS = (*MEASURED_CLAIMS, "file")  # a --measured record's keys for matching it to its candidate
 
 
 def _latency(counted, target: Target, measured: dict | None, repeat: int, warmup: int, progress) -> dict:
@@ -117,13 +118,25 @@ def _match_measured(files: list[Path], paths: list[Path]) -> dict[int, dict]:
     return out
 
 
-def _check_measured_is_of(m: dict, counted) -> None:
-    """Refuse a bench JSON whose model or preprocessing is not the candidate's (where both are known)."""
-    for key in ("model", "preprocess"):
-        said, actual = m.get(key), getattr(counted, key)
+def _check_measured_is_of(m: dict, candidate: str, claims: dict) -> None:
+    """Refuse a bench JSON whose model, preprocessing or precision is not the candidate's ``claims`` (where
+    both are known)."""
+    for key in MEASURED_CLAIMS:
+        said, actual = m.get(key), claims.get(key)
         if said is not None and actual is not None and said != actual:
-            raise FormatError(f"{m['file']}: measured {key} {said!r}, but candidate {counted.path} has {actual!r}; "
+            raise FormatError(f"{m['file']}: measured {key} {said!r}, but candidate {candidate} has {actual!r}; "
                               f"--measured takes the bench of that candidate's bundle")
+
+
+def _bundle_claims(path: Path) -> dict | None:
+    """A bundle's model, preprocessing and detector precision from its manifest (cheap: no graph is read)."""
+    if not (path.is_dir() and (path / "manifest.json").is_file()):
+        return None
+    from edgeradar_runtime import bundle_format
+
+    manifest = bundle_format.read_manifest(path)
+    return {"model": manifest["model"].get("name"), "preprocess": manifest["preprocess"].get("method"),
+            "precision": bundle_format.bundle_precision(manifest)}
 
 
 def profile_candidates(candidates: list[Path], target: str | Path, *, data: Path | None = None,
@@ -139,6 +152,8 @@ def profile_candidates(candidates: list[Path], target: str | Path, *, data: Path
         raise ConfigError(f"profile: --repeat must be at least 1, got {repeat!r}")
     tgt = load_target(target)
     paths = discover([Path(p) for p in candidates])
+    for path in paths:  # every candidate's kind before any work (a stray .json among them is refused here)
+        kind_of(path)
     evals = list(evals or [])
     if evals and data is not None:
         raise FormatError("profile: give --data DIR or --eval FILE.json, not both")
@@ -147,13 +162,18 @@ def profile_candidates(candidates: list[Path], target: str | Path, *, data: Path
                           f"candidate, in the same order")
     eval_docs = [_read_eval(e) for e in evals]
     by_index = _match_measured(list(measured or []), paths)
+    for i, m in by_index.items():  # bundles say what they are in their manifests: checked before any work
+        claims = _bundle_claims(paths[i])
+        if claims is not None:
+            _check_measured_is_of(m, str(paths[i]), claims)
     advance = progress or (lambda *a, **k: None)
     rows = []
     for i, path in enumerate(paths):
         advance(0, now=f"{path.name}: counting")
         counted = count_candidate(path, dims)
-        if i in by_index:
-            _check_measured_is_of(by_index[i], counted)
+        if i in by_index:  # a checkpoint's model and preprocessing are known once it is read
+            _check_measured_is_of(by_index[i], counted.path, {"model": counted.model,
+                                                               "preprocess": counted.preprocess})
         advance(1, now=f"{path.name}: evaluating")
         ev = eval_docs[i] if eval_docs else \
             (_evaluate(counted, data, _steps(advance, f"{path.name}: evaluating, frame")) if data is not None else None)

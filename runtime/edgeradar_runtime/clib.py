@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .bundle_format import POINT_INPUT_COLUMNS, read_manifest
+from .bundle_format import MANIFEST, POINT_INPUT_COLUMNS, read_anchors, read_manifest
 from .errors import BundleError, EdgeRadarRuntimeError, RuntimeInputError
 from .frames import as_real_array
 from .pipeline import Detections
@@ -189,7 +189,13 @@ class CPipeline:
         opts.providers = ",".join(providers).encode() if providers else None
         _check(self._lib, self._lib.er_pipeline_open_with(str(self.bundle).encode(), ctypes.byref(opts),
                                                           ctypes.byref(self._handle)), opening=True)
-        self.manifest = read_manifest(self.bundle)
+        try:  # then Python's reader: it refuses what the C reader alone accepts (reversed anchor ranges,
+            # thresholds outside [0, 1]); the C errors above are the C library's own
+            self.manifest = read_manifest(self.bundle)
+            read_anchors(self.manifest["anchors"], str(self.bundle / MANIFEST))
+        except BaseException:
+            self.close()   # nothing half-open is left behind
+            raise
         self.kind = self.manifest["preprocess"]["kind"]
         self.class_name = self.manifest["class"]
         self.max_boxes = int(self._lib.er_pipeline_max_boxes(self._handle))

@@ -173,4 +173,4 @@ def test_bench_nms_refuses_an_exporter_and_a_repeat_below_one():
         assert_one_error_line(run_cli("bench", "speed", "--only", "nms", "--exporter", exporter),
                               "--exporter applies to --only tensor, points or detectors, not --only nms")
     assert_one_error_line(run_cli("bench", "speed", "--only", "nms", "--repeat", "0"),
-                          "--repeat must be at least 1, got 0")
+                          "edgeradar bench speed: Invalid value for '--repeat'", "greater than or equal to 1")

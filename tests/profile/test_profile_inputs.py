@@ -147,6 +147,8 @@ def test_two_measured_files_for_one_candidate_are_refused(tmp_path):
     from edgeradar.errors import FormatError
     from edgeradar.profile import profile_candidates
 
+    (tmp_path / "bundle").mkdir()
+    (tmp_path / "bundle" / "manifest.json").write_text("{}")   # refused before the manifest is read
     for name in ("a.json", "b.json"):
         (tmp_path / name).write_text(json.dumps(_bench_doc(tmp_path / "bundle")))
     with pytest.raises(FormatError, match=r"b.json: a second --measured file for candidate .*bundle \(the first: "
@@ -155,15 +157,15 @@ def test_two_measured_files_for_one_candidate_are_refused(tmp_path):
 
 
 def test_a_measured_bench_of_another_model_is_refused():
-    from types import SimpleNamespace
-
     from edgeradar.errors import FormatError
     from edgeradar.profile.run import _check_measured_is_of
 
-    candidate = SimpleNamespace(path="pp_bundle", model="pointpillars", preprocess="mfkde")
-    _check_measured_is_of({"file": "b.json", "model": "pointpillars", "preprocess": None}, candidate)  # unknown: ok
+    claims = {"model": "pointpillars", "preprocess": "mfkde", "precision": "int8"}
+    _check_measured_is_of({"file": "b.json", "model": "pointpillars", "preprocess": None}, "pp_bundle", claims)
     with pytest.raises(FormatError, match=r"b.json: measured model 'rtnh', but candidate pp_bundle has 'pointpillars'"):
-        _check_measured_is_of({"file": "b.json", "model": "rtnh", "preprocess": "mfkde"}, candidate)
+        _check_measured_is_of({"file": "b.json", "model": "rtnh", "preprocess": "mfkde"}, "pp_bundle", claims)
+    with pytest.raises(FormatError, match=r"measured precision 'fp32', but candidate pp_bundle has 'int8'"):
+        _check_measured_is_of({"file": "b.json", "model": "pointpillars", "precision": "fp32"}, "pp_bundle", claims)
 
 
 def test_a_json_file_given_as_a_candidate_says_what_it_is_not(tmp_path):
@@ -174,3 +176,29 @@ def test_a_json_file_given_as_a_candidate_says_what_it_is_not(tmp_path):
     with pytest.raises(FormatError, match=r"bench.json: a .json file is not a candidate .*--measured and --eval take "
                                           r"one file each"):
         kind_of(tmp_path / "bench.json")
+
+
+def test_a_stray_json_among_the_candidates_is_refused_before_any_candidate_is_counted(tmp_path, monkeypatch):
+    import edgeradar.profile.run as run_module
+    from edgeradar.errors import FormatError
+
+    def must_not_count(*_, **__):
+        raise AssertionError("a candidate was counted before the stray file was refused")
+
+    monkeypatch.setattr(run_module, "count_candidate", must_not_count)
+    (tmp_path / "model.onnx").write_bytes(b"")
+    (tmp_path / "b.json").write_text("{}")
+    with pytest.raises(FormatError, match=r"b.json: a .json file is not a candidate"):
+        run_module.profile_candidates([tmp_path / "model.onnx", tmp_path / "b.json"], "rtx3090")
+
+
+def test_a_report_over_a_target_file_without_the_toml_suffix_is_refused(tmp_path):
+    from ..faults.cli_helpers import assert_one_error_line, run_cli
+    from .test_targets import GOOD
+
+    (tmp_path / "t").mkdir()
+    (tmp_path / "t" / "board").write_text(GOOD)
+    ran = run_cli("profile", tmp_path / "x.onnx", "--target", tmp_path / "t" / "board", "--report",
+                  tmp_path / "t" / "board", "--force")
+    assert_one_error_line(ran, "the output is the input", "choose another --report")
+    assert (tmp_path / "t" / "board").read_text() == GOOD

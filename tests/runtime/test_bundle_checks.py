@@ -528,3 +528,19 @@ def test_usage_errors_are_one_line_naming_the_command(argv, needle, capsys):
     err = capsys.readouterr().err
     assert info.value.code == 2 and err.startswith("error: ") and needle in err and "(see --help)" in err
     assert err.strip().count("\n") == 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("edit, needle", [
+    (lambda m: m["anchors"].update(x_range=m["anchors"]["x_range"][::-1]), "anchors.x_range"),
+    (lambda m: m["postprocess"].update(score_threshold=7.0), "score_threshold"),
+])
+def test_the_c_binding_refuses_what_the_c_reader_alone_accepts_before_opening(runtime_point_bundle, tmp_path,
+                                                                              edit, needle):
+    from edgeradar_runtime import clib
+
+    if not clib.available():
+        pytest.skip(f"the C library is not built: {clib.unavailable_reason()}")
+    bundle = _edit_manifest(_copy(runtime_point_bundle, tmp_path), edit)
+    with pytest.raises(BundleError, match=needle):
+        clib.CPipeline(bundle)
