@@ -49,6 +49,8 @@ def test_an_empty_dataset_is_one_error_line(empty_datasets, tmp_path, command):
     (("state_dict", "bias"), [0.0, 1.0], "'state_dict.bias' is a list; expected a tensor"),
     (("postprocess", "score_threshold"), "a", "postprocess: 'score_threshold' is text"),  # was a numpy traceback
     (("postprocess", "pre_nms_max"), 0, "postprocess 'pre_nms_max' is 0; expected at least 1"),
+    (("postprocess", "score_threshold"), 2.0, "postprocess 'score_threshold' is 2.0; expected a number from 0 to 1"),
+    (("postprocess", "nms_iou"), -0.5, "postprocess 'nms_iou' is -0.5; expected a number from 0 to 1"),
 ])
 def test_checkpoint_entries_of_the_wrong_type_are_one_error_line(tmp_path, entry, value, message):
     ckpt = _valid_looking_checkpoint()

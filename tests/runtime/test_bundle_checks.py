@@ -535,8 +535,8 @@ def test_usage_errors_are_one_line_naming_the_command(argv, needle, capsys):
     (lambda m: m["anchors"].update(x_range=m["anchors"]["x_range"][::-1]), "anchors.x_range"),
     (lambda m: m["postprocess"].update(score_threshold=7.0), "score_threshold"),
 ])
-def test_the_c_binding_refuses_what_the_c_reader_alone_accepts_before_opening(runtime_point_bundle, tmp_path,
-                                                                              edit, needle):
+def test_the_c_binding_refuses_what_the_c_reader_alone_accepts(runtime_point_bundle, tmp_path,
+                                                              edit, needle):
     from edgeradar_runtime import clib
 
     if not clib.available():
