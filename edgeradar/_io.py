@@ -100,6 +100,17 @@ def _writable_folder(path: Path) -> None:
         raise OutputError(f"{path}: cannot write here: {folder} is not writable (permission denied)")
 
 
+def refuse_overlap(out: str | os.PathLike, inputs: Iterable[str | os.PathLike | None], flag: str = "--out") -> None:
+    """Refuse ``out`` equal to one of ``inputs``, inside one or holding one (None entries: no input)."""
+    resolved = Path(out).resolve()
+    for inp in inputs:
+        if inp is None:
+            continue
+        why = _overlap(resolved, Path(inp).resolve())
+        if why:
+            raise OutputError(f"{out}: the output {why} ({inp}); choose another {flag}")
+
+
 def check_output(out: str | os.PathLike, force: bool = False, inputs: Iterable[str | os.PathLike | None] = (),
                  flag: str = "--out", expects_file: bool = False) -> Path:
     """The rules for an output path, checked before any input is read; returns ``out`` as a Path.
@@ -110,13 +121,7 @@ def check_output(out: str | os.PathLike, force: bool = False, inputs: Iterable[s
     Temporary files a killed run left for ``out`` are removed.
     """
     out = Path(out)
-    resolved = out.resolve()
-    for inp in inputs:
-        if inp is None:
-            continue
-        why = _overlap(resolved, Path(inp).resolve())
-        if why:
-            raise OutputError(f"{out}: the output {why} ({inp}); choose another {flag}")
+    refuse_overlap(out, inputs, flag)
     if expects_file and out.is_dir():
         raise OutputError(f"{out} is a folder; {flag} takes a file's path")
     if out.exists() and not force:

@@ -677,7 +677,7 @@ def export_cmd(
     torch-vs-onnxruntime parity on simulated frames; exit 1 if parity fails (files kept as <out>.failed)."""
     from .export.bundle import export_bundle
 
-    out = check_output(out or checkpoint.with_name(checkpoint.stem + "_bundle"), force, [checkpoint, calibration, cache])
+    out = Path(out or checkpoint.with_name(checkpoint.stem + "_bundle"))  # export_bundle checks it before reading
     manifest = export_bundle(checkpoint, out, opset=opset, fp16=fp16, force=force, max_points=max_points,
                              reference_frames=reference_frames, precision=precision, calibration=calibration,
                              calibration_frame_count=calibration_frames, calibration_method=calibration_method,
@@ -746,7 +746,8 @@ def profile_cmd(
     if report is not None:  # never over an input: a candidate, a dataset, a saved eval or bench, a target file
         from .profile.targets import resolve_target
 
-        check_output(report, force, [*paths, data, *(evals or []), *(measured or []), resolve_target(target)],
+        target = resolve_target(target)   # the file load_target will read: read once, checked as an input
+        check_output(report, force, [*paths, data, *(evals or []), *(measured or []), target],
                      flag="--report", expects_file=True)
     with progress_bar("profile", 3 * len(paths), enabled=not as_json) as adv:
         result = profile_candidates(paths, target, data=data, evals=list(evals or []),

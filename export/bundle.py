@@ -36,7 +36,7 @@ import onnxruntime
 import torch
 
 from edgeradar import __version__
-from edgeradar._io import check_output, make_temporary_dir, replace_dir, write_json
+from edgeradar._io import check_output, make_temporary_dir, refuse_overlap, replace_dir, write_json
 from edgeradar.data.axes import RadarAxes
 from edgeradar.geometry import Roi
 from edgeradar.preprocess.point_methods import point_config, point_module
@@ -159,7 +159,7 @@ def export_bundle(checkpoint: str | Path, out: str | Path, *, opset: int = DEFAU
     out = check_output(out, force, [checkpoint, calibration, cache_dir])  # before anything is read
     ckpt = load_checkpoint(checkpoint)
     if prec.needs_calibration:  # the folder it calibrates on, by default the checkpoint's training dataset
-        check_output(out, True, [calibration_folder(ckpt, calibration)])
+        refuse_overlap(out, [calibration_folder(ckpt, calibration)])
     if not 7 <= opset <= 25:
         raise ExportError(f"export: opset {opset} is outside what the exporters write (7-25)")
     exporters = {**PREFERRED_EXPORTER, **(exporters or {})}

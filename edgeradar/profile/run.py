@@ -171,7 +171,7 @@ def profile_candidates(candidates: list[Path], target: str | Path, *, data: Path
     for i, path in enumerate(paths):
         advance(0, now=f"{path.name}: counting")
         counted = count_candidate(path, dims)
-        if i in by_index:  # a checkpoint's model and preprocessing are known once it is read
+        if i in by_index and counted.kind == "checkpoint":  # known once it is read (bundles: checked above)
             _check_measured_is_of(by_index[i], counted.path, {"model": counted.model,
                                                                "preprocess": counted.preprocess})
         advance(1, now=f"{path.name}: evaluating")

@@ -28,7 +28,11 @@ class CellMapper:
     def __init__(self, options: ScaleOptions):
         self.options = options
         self.record: dict = dict(ONE_PROCESS)
-        self.one_machine = options.one_machine   # the runner compares a cached timing's machine only then
+
+    @property
+    def one_machine(self) -> bool:
+        """Whether the cells all run here (the runner compares a cached timing's machine only then)."""
+        return self.options.one_machine
 
     def __call__(self, fn: Callable, items: Sequence, progress: Callable[..., None] | None = None) -> list:
         info: dict = {}

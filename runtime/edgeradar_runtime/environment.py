@@ -10,6 +10,7 @@ imported, so it names the code this process runs even if the files are edited un
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import platform
@@ -55,7 +56,12 @@ RUNTIME_SOURCE_SHA256 = source_sha256()  # at import: the code this process runs
 
 def timing_environment() -> dict:
     """The runtime, libraries and machine a benchmark runs on: :data:`SOFTWARE_KEYS` and
-    :data:`MACHINE_KEYS` (strict-JSON values)."""
+    :data:`MACHINE_KEYS` (strict-JSON values). A new dict each call, of values read once per process."""
+    return dict(_environment_once())
+
+
+@functools.lru_cache(maxsize=1)
+def _environment_once() -> dict:
     import onnxruntime as ort
 
     return {"edgeradar_runtime": __version__, "runtime_source_sha256": RUNTIME_SOURCE_SHA256,

@@ -30,7 +30,8 @@ def check_not_an_input(option: str, out: str | Path, inputs, what: str) -> None:
     """Refuse an output path (``option``'s) that is one of ``inputs`` or inside one, even with --force."""
     resolved = Path(out).resolve()
     for inp in map(Path, inputs):
-        if resolved == inp.resolve() or inp.resolve() in resolved.parents:
+        held = inp.resolve()
+        if resolved == held or held in resolved.parents:
             raise RuntimeInputError(f"{option} {out}: is an input ({inp}) or inside one; choose another {what}")
 
 

@@ -120,7 +120,7 @@ class Pipeline:
             verify_files(self.bundle, files)
         self.providers = resolve_providers(providers)
         self.threads = resolve_threads(threads)
-        sessions = []
+        sessions, graph_io = [], {}
         for key in GRAPHS:
             path = self.bundle / self.manifest[key]["graph"]
             if not path.is_file():
@@ -134,12 +134,14 @@ class Pipeline:
             except Exception as exc:
                 raise BundleError(f"{path}: onnxruntime cannot load the graph: "
                                   f"{str(exc).splitlines()[0][:200]}") from None
-            check_graph_io(str(path), key, _session_io(sessions[-1]), declared[key])
+            graph_io[key] = (path, _session_io(sessions[-1]))
+            check_graph_io(str(path), key, graph_io[key][1], declared[key])
         self.pre, self.model = sessions
-        self._model_path = self.bundle / self.manifest["model"]["graph"]
-        check_head(self.anchors, _session_io(self.model)[1], str(self._model_path), str(manifest_path))
-        self._head_shapes = head_shapes(self.anchors)
-        self._model_outputs = [o.name for o in self.model.get_outputs()]
+        self._model_path, (_, model_outputs) = graph_io["model"]
+        check_head(self.anchors, model_outputs, str(self._model_path), str(manifest_path))
+        # (output, values, shape) the anchors decode: checked per run where the graph's axes are dynamic
+        self._head_sizes = [(o.name, math.prod(shape), shape) for o, shape in zip(model_outputs,
+                                                                                  head_shapes(self.anchors))]
         self.kind = self.manifest["preprocess"]["kind"]
         self.post = _from_dict(PostProcess, self.manifest["postprocess"], "postprocess", manifest_path)
         self.class_name = self.manifest["class"]
@@ -167,10 +169,10 @@ class Pipeline:
             raise RuntimeInputError("detect_points: points hold NaN/Inf")
         t0 = time.perf_counter()
         outputs = self.model.run(None, {"points": points, "mask": mask})
-        for name, value, shape in zip(self._model_outputs, outputs, self._head_shapes):  # a graph of dynamic axes
-            if value.size != math.prod(shape):
+        for (name, size, shape), value in zip(self._head_sizes, outputs):  # a graph of dynamic axes
+            if value.size != size:
                 raise BundleError(f"{self._model_path}: output {name} has {value.size} values; the manifest's "
-                                  f"anchors decode {math.prod(shape)} {shape}")
+                                  f"anchors decode {size} {shape}")
         cls, box, direction, dropped = outputs
         t1 = time.perf_counter()
         d = postprocess(cls, box, direction, self.anchors, self.post)

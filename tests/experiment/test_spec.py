@@ -82,4 +82,3 @@ def test_a_spec_pickles_for_other_processes():
 def test_run_sizes_are_validated():
     with pytest.raises(ConfigError, match="epochs"):
         RunSizes(epochs=0)
-
